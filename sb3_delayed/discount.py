@@ -1,0 +1,131 @@
+"""Delayed geometric discounts Phi_D(t) (SPEC section 1) and their shifted criteria (SPEC section 4)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def _as_gammas(gammas: Sequence[float] | np.ndarray) -> np.ndarray:
+    try:
+        values = np.asarray(gammas, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"gammas must be a sequence of floats, got {gammas!r}") from error
+    if values.size == 0:
+        raise ValueError("gammas must hold at least one discount (delay D needs D+1 gammas)")
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"gammas must be finite, got {values.tolist()}")
+    bad = np.flatnonzero((values <= 0.0) | (values >= 1.0))
+    if bad.size:
+        raise ValueError(
+            f"gammas must lie strictly inside (0, 1); gammas[{bad[0]}] = {values[bad[0]]!r}"
+        )
+    return values
+
+
+def _as_weights(weights: Sequence[float] | np.ndarray | None, n_levels: int) -> np.ndarray:
+    if weights is None:
+        # the paper's criterion L_D: one-hot on the last level
+        one_hot = np.zeros(n_levels)
+        one_hot[-1] = 1.0
+        return one_hot
+    try:
+        values = np.asarray(weights, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"weights must be a sequence of floats, got {weights!r}") from error
+    if values.size != n_levels:
+        raise ValueError(f"weights must have length delay+1 = {n_levels}, got {values.size}")
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"weights must be finite, got {values.tolist()}")
+    return values
+
+
+class DelayedDiscount:
+    """The criterion ``eta(t) = sum_d w_d Phi_d(t)`` built from discounts ``gamma_0 .. gamma_D``.
+
+    ``Phi_d(t) = h_t(gamma_0, .., gamma_d)`` is the complete homogeneous symmetric polynomial:
+    the sum over compositions ``a_0 + .. + a_d = t`` of ``prod_i gamma_i^a_i``.
+
+    :param gammas: the D+1 discounts, each strictly inside (0, 1).
+    :param weights: the D+1 real weights ``w_d``; default one-hot on D (the paper's ``L_D``).
+    """
+
+    def __init__(self, gammas: Sequence[float] | np.ndarray, weights: Sequence[float] | np.ndarray | None = None):
+        self.gammas: np.ndarray = _as_gammas(gammas)
+        self.weights: np.ndarray = _as_weights(weights, self.gammas.size)
+        self.gammas.setflags(write=False)
+        self.weights.setflags(write=False)
+
+    @property
+    def delay(self) -> int:
+        """The delay D (number of discounts minus one)."""
+        return int(self.gammas.size - 1)
+
+    @property
+    def n_levels(self) -> int:
+        """D + 1, the number of value levels."""
+        return int(self.gammas.size)
+
+    def phi(self, horizon: int) -> np.ndarray:
+        """``Phi_d(t)`` for d = 0..D and t = 0..horizon-1, shape (D+1, horizon)."""
+        horizon = int(horizon)
+        if horizon < 0:
+            raise ValueError(f"horizon must be >= 0, got {horizon}")
+        table = np.zeros((self.n_levels, horizon))
+        if horizon == 0:
+            return table
+        # Phi_0(t) = gamma_0^t, computed by repeated products (no pow of huge exponents)
+        table[0, 0] = 1.0
+        for t in range(1, horizon):
+            table[0, t] = self.gammas[0] * table[0, t - 1]
+        # recurrence: Phi_d(t) = Phi_{d-1}(t) + gamma_d * Phi_d(t-1)
+        for d in range(1, self.n_levels):
+            gamma = self.gammas[d]
+            row, previous_level = table[d], table[d - 1]
+            row[0] = 1.0
+            for t in range(1, horizon):
+                row[t] = previous_level[t] + gamma * row[t - 1]
+        return table
+
+    def eta(self, horizon: int) -> np.ndarray:
+        """``eta(t) = sum_d w_d Phi_d(t)`` for t = 0..horizon-1, shape (horizon,)."""
+        return self.weights @ self.phi(horizon)
+
+    @property
+    def gamma_matrix(self) -> np.ndarray:
+        """Upper-triangular ``Gamma[i, j] = gamma_i`` for ``j >= i`` (SPEC section 4)."""
+        return np.triu(np.repeat(self.gammas[:, None], self.n_levels, axis=1))
+
+    def gamma_power(self, n: int) -> np.ndarray:
+        """``Gamma^n``; column d holds the bootstrap weights of level d after n steps."""
+        if int(n) < 0:
+            raise ValueError(f"n must be >= 0, got {n}")
+        return np.linalg.matrix_power(self.gamma_matrix, int(n))
+
+    def shifted(self, n: int) -> DelayedDiscount:
+        """The criterion ``f^n(eta)``: same gammas, weights ``Gamma^n @ w``.
+
+        Its value at t is ``eta(t + n)``: following the shifted criterion from step n on is
+        following ``eta`` from step 0.
+        """
+        return DelayedDiscount(self.gammas, self.gamma_power(n) @ self.weights)
+
+    def level_masses(self) -> np.ndarray:
+        """``sum_t Phi_d(t) = prod_{i<=d} 1 / (1 - gamma_i)`` for each level d."""
+        return np.cumprod(1.0 / (1.0 - self.gammas))
+
+    def mass(self) -> float:
+        """``sum_t eta(t) = sum_d w_d prod_{i<=d} 1/(1 - gamma_i)``."""
+        return float(self.weights @ self.level_masses())
+
+    def __repr__(self) -> str:
+        return f"DelayedDiscount(gammas={self.gammas.tolist()}, weights={self.weights.tolist()})"
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, DelayedDiscount):
+            return NotImplemented
+        return np.array_equal(self.gammas, other.gammas) and np.array_equal(self.weights, other.weights)
+
+    def __hash__(self) -> int:
+        return hash((self.gammas.tobytes(), self.weights.tobytes()))
