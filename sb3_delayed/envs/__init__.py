@@ -15,8 +15,8 @@ ENV_IDS: dict[str, dict] = {
         "entry_point": "sb3_delayed.envs.grid_maze:GridRandomMazeEnv",
         "max_episode_steps": 4000,
     },
-    "sb3_delayed/SMaze-v0": {"entry_point": "sb3_delayed.envs.point_maze:SMazeEnv"},
-    "sb3_delayed/UMaze-v0": {"entry_point": "sb3_delayed.envs.point_maze:UMazeEnv"},
+    "sb3_delayed/SMaze-v0": {"entry_point": "sb3_delayed.envs.point_maze:SMazeEnv", "max_episode_steps": 100},
+    "sb3_delayed/UMaze-v0": {"entry_point": "sb3_delayed.envs.point_maze:UMazeEnv", "max_episode_steps": 100},
 }
 
 
