@@ -1,0 +1,18 @@
+"""GSAC, SAC for delayed geometric discounts, laid out like sb3-contrib's algorithms."""
+
+from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer, DelayedReplayBufferSamples
+from sb3_delayed.gsac.critics import StackedLinear, VectorizedCritic
+from sb3_delayed.gsac.gsac import GSAC
+from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
+
+__all__ = [
+    "GSAC",
+    "CnnPolicy",
+    "DelayedNStepReplayBuffer",
+    "DelayedReplayBufferSamples",
+    "GSACPolicy",
+    "MlpPolicy",
+    "MultiInputPolicy",
+    "StackedLinear",
+    "VectorizedCritic",
+]

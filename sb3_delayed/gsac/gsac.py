@@ -1,0 +1,411 @@
+"""GSAC: Soft Actor-Critic for delayed geometric discounts (Algorithm 1 of the paper, SPEC section 3)."""
+
+from __future__ import annotations
+
+import math
+import numbers
+import warnings
+from collections.abc import Sequence
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import SAC
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import polyak_update
+
+from sb3_delayed.discount import DelayedDiscount
+from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer
+from sb3_delayed.gsac.critics import CRITIC_LAYOUTS, VectorizedCritic
+from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
+
+SelfGSAC = TypeVar("SelfGSAC", bound="GSAC")
+
+_DEFAULT_GAMMA = 0.99
+
+
+def _check_int(value: Any, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if int(value) < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def _check_gammas(gammas: Sequence[float] | None, gamma: float, delay: int) -> list[float]:
+    if gammas is None:
+        values = np.full(delay + 1, gamma, dtype=np.float64)
+        name = "gamma"
+    else:
+        try:
+            values = np.asarray(gammas, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"gammas must be a sequence of floats, got {gammas!r}") from error
+        if values.size != delay + 1:
+            raise ValueError(f"gammas must have length delay+1 = {delay + 1}, got {values.size}")
+        name = "gammas"
+    bad = np.flatnonzero(~np.isfinite(values) | (values <= 0.0) | (values >= 1.0))
+    if bad.size:
+        where = "" if name == "gamma" else f"[{bad[0]}]"
+        raise ValueError(f"{name}{where} must lie strictly inside (0, 1), got {values[bad[0]]!r}")
+    if gammas is not None and gamma != _DEFAULT_GAMMA and gamma != values[0]:
+        raise ValueError(f"gamma ({gamma}) must be left at its default or equal gammas[0] ({values[0]})")
+    return values.tolist()
+
+
+def _check_delay_weights(delay_weights: Sequence[float] | None, delay: int) -> list[float]:
+    if delay_weights is None:
+        # the paper's criterion L_D: one-hot on the last level
+        return [0.0] * delay + [1.0]
+    try:
+        values = np.asarray(delay_weights, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"delay_weights must be a sequence of floats, got {delay_weights!r}") from error
+    if values.size != delay + 1:
+        raise ValueError(f"delay_weights must have length delay+1 = {delay + 1}, got {values.size}")
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"delay_weights must be finite, got {values.tolist()}")
+    if not np.any(values != 0.0):
+        raise ValueError("delay_weights must not be all zero (the actor would have no objective)")
+    return values.tolist()
+
+
+class GSAC(SAC):
+    """
+    Generalised Soft Actor-Critic (GSAC) for the delayed geometric discount
+    ``Phi_D(t) = sum_{a_0+..+a_D=t} prod_d gamma_d^a_d`` (Algorithm 1 of "Delayed Geometric Discounts").
+
+    D+1 levels of twin critics ``Q_d`` (each with its Polyak target) are learnt by the per-level soft
+    Bellman equations ``Q_d(s,a) = r + E[sum_{i<=d} gamma_i V_i(s')]``; the actor maximises
+    ``sum_d w_d min_j Q_{d,j}`` plus the entropy bonus. With ``delay=0`` this is SB3's SAC.
+    All levels live in one vectorised critic module (see ``VectorizedCritic``).
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param delay: The delay D >= 0 (number of critic levels minus one)
+    :param gammas: The D+1 discounts ``gamma_0 .. gamma_D``, each in (0, 1);
+        default ``[gamma] * (delay + 1)``. ``gamma`` must then be left at its default or equal ``gammas[0]``.
+    :param delay_weights: Real weights ``w_d`` of the criterion ``sum_d w_d Q_d`` maximised by the actor;
+        default one-hot on the last level (the paper's ``L_D``).
+    :param delayed_update_ratio: Level d+1 is updated (critic step and target update) once for every
+        ``delayed_update_ratio`` updates of level d (the paper uses 1).
+    :param critic_layout: ``"separate"``: one network per level and twin (the paper);
+        ``"shared"``: one trunk per twin with D+1 output heads (cheaper).
+    :param normalize_levels: Train the rescaled values ``q_d = Q_d * prod_{i<=d} (1 - gamma_i)``, which
+        keeps every level at reward scale (SPEC section 3, "Scale"); targets and the actor use ``Q_d``.
+    :param n_steps: Window length of the exact delayed n-step targets (``DelayedNStepReplayBuffer``);
+        not supported with dict observations.
+
+    All other parameters are SAC's, with the same meaning and defaults (see ``stable_baselines3.SAC``).
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    policy: GSACPolicy
+    critic: VectorizedCritic
+    critic_target: VectorizedCritic
+
+    def __init__(
+        self,
+        policy: str | type[GSACPolicy],
+        env: GymEnv | str,
+        delay: int = 1,
+        gammas: Sequence[float] | None = None,
+        delay_weights: Sequence[float] | None = None,
+        delayed_update_ratio: int = 1,
+        critic_layout: str = "separate",
+        normalize_levels: bool = True,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = _DEFAULT_GAMMA,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        ent_coef: str | float = "auto",
+        target_update_interval: int = 1,
+        target_entropy: str | float = "auto",
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        use_sde_at_warmup: bool = False,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        self.delay = _check_int(delay, "delay", 0)
+        self.gammas = _check_gammas(gammas, gamma, self.delay)
+        self.delay_weights = _check_delay_weights(delay_weights, self.delay)
+        self.delayed_update_ratio = _check_int(delayed_update_ratio, "delayed_update_ratio", 1)
+        if critic_layout not in CRITIC_LAYOUTS:
+            raise ValueError(f"critic_layout must be one of {CRITIC_LAYOUTS}, got {critic_layout!r}")
+        self.critic_layout = critic_layout
+        if not isinstance(normalize_levels, (bool, np.bool_)):
+            raise ValueError(f"normalize_levels must be a bool, got {normalize_levels!r}")
+        self.normalize_levels = bool(normalize_levels)
+        _check_int(n_steps, "n_steps", 1)
+        try:
+            super().__init__(
+                policy,
+                env,
+                learning_rate=learning_rate,
+                buffer_size=buffer_size,
+                learning_starts=learning_starts,
+                batch_size=batch_size,
+                tau=tau,
+                gamma=self.gammas[0],
+                train_freq=train_freq,
+                gradient_steps=gradient_steps,
+                action_noise=action_noise,
+                replay_buffer_class=replay_buffer_class,
+                replay_buffer_kwargs=replay_buffer_kwargs,
+                optimize_memory_usage=optimize_memory_usage,
+                n_steps=n_steps,
+                ent_coef=ent_coef,
+                target_update_interval=target_update_interval,
+                target_entropy=target_entropy,
+                use_sde=use_sde,
+                sde_sample_freq=sde_sample_freq,
+                use_sde_at_warmup=use_sde_at_warmup,
+                stats_window_size=stats_window_size,
+                tensorboard_log=tensorboard_log,
+                policy_kwargs=policy_kwargs,
+                verbose=verbose,
+                seed=seed,
+                device=device,
+                _init_setup_model=False,
+            )
+        except AssertionError as error:
+            action_space = getattr(self, "action_space", None)
+            if action_space is not None and not isinstance(action_space, spaces.Box):
+                raise ValueError(f"GSAC needs a Box action space (env), got {action_space}") from error
+            raise
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_model(self) -> None:
+        n_levels = self.delay + 1
+        if self.replay_buffer_class is None and self.n_steps > 1:
+            if isinstance(self.observation_space, spaces.Dict):
+                raise ValueError("n_steps > 1 is not supported for dict observation spaces; use n_steps=1")
+            self.replay_buffer_class = DelayedNStepReplayBuffer
+        buffer_class = self.replay_buffer_class or ReplayBuffer
+        delayed_buffer = issubclass(buffer_class, DelayedNStepReplayBuffer)
+        if delayed_buffer:
+            self.replay_buffer_kwargs.update(n_steps=self.n_steps, gammas=list(self.gammas))
+        elif issubclass(buffer_class, NStepReplayBuffer):
+            raise ValueError(
+                "replay_buffer_class=NStepReplayBuffer discounts with one gamma; GSAC needs the per-level "
+                "quantities of DelayedNStepReplayBuffer (set n_steps instead)"
+            )
+        for key, value in (("n_levels", n_levels), ("critic_layout", self.critic_layout)):
+            if self.policy_kwargs.get(key, value) != value:
+                raise ValueError(f"policy_kwargs[{key!r}] is set by GSAC; got {self.policy_kwargs[key]!r}")
+            self.policy_kwargs[key] = value
+
+        with warnings.catch_warnings():
+            if delayed_buffer:
+                # SB3 warns that n_steps is ignored by custom buffers; this one does use it
+                warnings.filterwarnings("ignore", message=r".*is ignored because a custom `replay_buffer_cl")
+            super()._setup_model()
+
+        self.discount = DelayedDiscount(self.gammas, self.delay_weights)
+        as_tensor = lambda array: th.as_tensor(np.asarray(array), dtype=th.float32, device=self.device)  # noqa: E731
+        self._gamma_matrix = as_tensor(self.discount.gamma_matrix)
+        # normalised levels train q_d = Q_d * prod_{i<=d} (1 - gamma_i)
+        scales = np.cumprod(1.0 - np.asarray(self.gammas)) if self.normalize_levels else np.ones(n_levels)
+        self._level_scales = as_tensor(scales)
+        self._delay_weights = as_tensor(self.delay_weights)
+        self._actor_levels = [level for level, weight in enumerate(self.delay_weights) if weight != 0.0]
+
+    def _level_terms(self, replay_data: Any) -> tuple[th.Tensor, th.Tensor]:
+        """Per-level rewards ``(B, D+1)`` and bootstrap weights ``(B or 1, D+1, D+1)`` of a batch."""
+        level_rewards = getattr(replay_data, "level_rewards", None)
+        if level_rewards is not None:
+            return level_rewards, replay_data.bootstrap_weights
+        # one step: sum_{t<1} Phi_d(t) r_t = r for every level, Gamma^1 = Gamma
+        n_levels = self.delay + 1
+        return replay_data.rewards.expand(-1, n_levels), self._gamma_matrix.unsqueeze(0)
+
+    def _active_levels(self, update_index: int) -> list[bool]:
+        """Level d is updated when ``update_index`` is a multiple of ``delayed_update_ratio ** d``."""
+        ratio = self.delayed_update_ratio
+        return [update_index % (ratio**level) == 0 for level in range(self.delay + 1)]
+
+    @staticmethod
+    def _snapshot_levels(
+        critic: VectorizedCritic, levels: list[int], optimizer: th.optim.Optimizer | None
+    ) -> list[tuple[th.Tensor, tuple, th.Tensor]]:
+        """Copies of the entries of ``levels`` (parameters and optimizer moments) to restore later."""
+        saved = []
+        for level in levels:
+            for param, index in critic.level_slices(level):
+                tensors = [param.data]
+                if optimizer is not None:
+                    state = optimizer.state.get(param, {})
+                    # per-entry optimizer state (e.g. Adam's moments) has the parameter's shape
+                    tensors += [m for m in state.values() if th.is_tensor(m) and m.shape == param.shape]
+                saved += [(tensor, index, tensor[index].clone()) for tensor in tensors]
+        return saved
+
+    @staticmethod
+    def _restore(saved: list) -> None:
+        for tensor, index, value in saved:
+            tensor[index] = value
+
+    def _raise_if_not_finite(self, what: str, value: float, update_index: int) -> None:
+        if not math.isfinite(value):
+            raise FloatingPointError(
+                f"GSAC: {what} is {value} at gradient step {update_index} (timestep {self.num_timesteps}); "
+                "check the reward scale, the learning rate and normalize_levels"
+            )
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        # Switch to train mode (this affects batch norm / dropout)
+        self.policy.set_training_mode(True)
+        optimizers = [self.actor.optimizer, self.critic.optimizer]
+        if self.ent_coef_optimizer is not None:
+            optimizers += [self.ent_coef_optimizer]
+        self._update_learning_rate(optimizers)
+
+        n_levels = self.delay + 1
+        scales = self._level_scales
+        ent_coef_losses, ent_coefs, actor_losses = [], [], []
+        level_losses_log, level_q_log = [], []
+
+        for gradient_step in range(gradient_steps):
+            update_index = self._n_updates + gradient_step
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            level_rewards, bootstrap_weights = self._level_terms(replay_data)
+
+            # We need to sample because `log_std` may have changed between two gradient steps
+            if self.use_sde:
+                self.actor.reset_noise()
+
+            # Action by the current actor for the sampled state
+            actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
+            log_prob = log_prob.reshape(-1, 1)
+
+            # Entropy coefficient (alpha), learnt or fixed, exactly as in SAC
+            ent_coef_loss = None
+            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
+                ent_coef = th.exp(self.log_ent_coef.detach())
+                assert isinstance(self.target_entropy, float)
+                ent_coef_loss = -(self.log_ent_coef * (log_prob + self.target_entropy).detach()).mean()
+                ent_coef_losses.append(ent_coef_loss.item())
+            else:
+                ent_coef = self.ent_coef_tensor
+            ent_coefs.append(ent_coef.item())
+            if ent_coef_loss is not None and self.ent_coef_optimizer is not None:
+                self.ent_coef_optimizer.zero_grad()
+                ent_coef_loss.backward()
+                self.ent_coef_optimizer.step()
+
+            with th.no_grad():
+                next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
+                # V_i(s') = min_j Qbar_{i,j}(s', a') - alpha * log pi(a'|s'),  (D+1, B)
+                next_q_values = self.critic_target(replay_data.next_observations, next_actions)
+                next_min_q = next_q_values.min(dim=1).values / scales[:, None]
+                next_values = next_min_q - ent_coef * next_log_prob.reshape(1, -1)
+                # target_d = R_d + (1 - terminated) * sum_{i<=d} W[i, d] * V_i(s_k),  (B, D+1)
+                bootstrap = th.matmul(next_values.T.unsqueeze(1), bootstrap_weights).squeeze(1)
+                target_q_values = level_rewards + (1 - replay_data.dones) * bootstrap
+                # trained units: q_d = Q_d * scale_d
+                target_q_scaled = (target_q_values * scales).T.unsqueeze(1)  # (D+1, 1, B)
+
+            # current estimates of every level and twin, (D+1, n_critics, B)
+            current_q_values = self.critic(replay_data.observations, replay_data.actions)
+            # critic loss of level d: 0.5 * sum_j mean_b (q_{d,j} - target_d)^2
+            level_losses = 0.5 * (current_q_values - target_q_scaled).pow(2).mean(dim=2).sum(dim=1)
+            level_loss_values = level_losses.tolist()
+            for level, value in enumerate(level_loss_values):
+                self._raise_if_not_finite(f"the critic loss of level {level}", value, update_index)
+            level_losses_log.append(level_loss_values)
+            level_q_log.append(current_q_values.detach().mean(dim=(1, 2)) / scales)
+
+            active = self._active_levels(update_index)
+            frozen_levels = [level for level in range(n_levels) if not active[level]]
+            critic_loss = level_losses.sum() if not frozen_levels else level_losses[th.tensor(active)].sum()
+
+            # Optimize the critic (levels not due for an update are kept as they were)
+            saved = self._snapshot_levels(self.critic, frozen_levels, self.critic.optimizer)
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+            self._restore(saved)
+
+            # actor loss = E[alpha * log pi(a|s) - sum_d w_d min_j Q_{d,j}(s, a)], a ~ pi(.|s)
+            q_values_pi = self.critic(
+                replay_data.observations, actions_pi, levels=self._actor_levels, detach_weights=True
+            )
+            min_qf_pi = q_values_pi.min(dim=1).values / scales[self._actor_levels, None]
+            weighted_q_pi = self._delay_weights[self._actor_levels] @ min_qf_pi
+            actor_loss = (ent_coef * log_prob - weighted_q_pi.reshape(-1, 1)).mean()
+            actor_loss_value = actor_loss.item()
+            self._raise_if_not_finite("the actor loss", actor_loss_value, update_index)
+            actor_losses.append(actor_loss_value)
+
+            self.actor.optimizer.zero_grad()
+            actor_loss.backward()
+            self.actor.optimizer.step()
+
+            # Update target networks (every level has its own Polyak target, SPEC errata 6)
+            if gradient_step % self.target_update_interval == 0:
+                saved = self._snapshot_levels(self.critic_target, frozen_levels, None)
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                self._restore(saved)
+                # Copy running stats, see SB3 GH issue #996
+                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+
+        self._n_updates += gradient_steps
+
+        mean_level_losses = np.mean(level_losses_log, axis=0)
+        mean_level_q = th.stack(level_q_log).mean(dim=0).tolist()
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/ent_coef", np.mean(ent_coefs))
+        self.logger.record("train/actor_loss", np.mean(actor_losses))
+        self.logger.record("train/critic_loss", float(np.sum(mean_level_losses)))
+        for level in range(n_levels):
+            self.logger.record(f"train/critic_loss_{level}", float(mean_level_losses[level]))
+            self.logger.record(f"train/q_{level}", mean_level_q[level])
+        if len(ent_coef_losses) > 0:
+            self.logger.record("train/ent_coef_loss", np.mean(ent_coef_losses))
+
+    def learn(
+        self: SelfGSAC,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "GSAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfGSAC:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _excluded_save_params(self) -> list[str]:
+        # tensors and objects rebuilt by _setup_model from delay, gammas and delay_weights
+        rebuilt = ["discount", "_gamma_matrix", "_level_scales", "_delay_weights", "_actor_levels"]
+        return [*super()._excluded_save_params(), *rebuilt]
