@@ -1,0 +1,91 @@
+"""Command line of sb3-delayed: ``sb3-delayed {train, enjoy, plot, demo}`` (also ``python -m sb3_delayed``).
+
+``train`` and ``enjoy`` are rl_zoo3's own scripts with GSAC registered, so they take every zoo flag;
+``plot`` draws GSAC against SAC from a log folder; ``demo`` is the quick tour run by ``make demo``.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+
+USAGE = """usage: sb3-delayed {train,enjoy,plot,demo} [options]
+
+commands:
+  train   train an agent with rl_zoo3 (gsac registered, every zoo algorithm and flag kept);
+          default hyperparameters: the shipped zoo_hyperparams/<algo>.yml
+          (--conf-file paper: the paper's settings), e.g.
+              sb3-delayed train --algo gsac --env Pendulum-v1 -P
+  enjoy   replay a trained agent with rl_zoo3's enjoy (-f defaults to logs), e.g.
+              sb3-delayed enjoy --algo gsac --env Pendulum-v1 --no-render
+  plot    learning curves of gsac against sac from a log folder, written to PNG
+  demo    GSAC on Pendulum-v1 and the corridor, geometric against delayed discount (make demo)
+
+'sb3-delayed COMMAND --help' lists the options of a command.
+"""
+
+
+def _train(argv: Sequence[str]) -> None:
+    from sb3_delayed.zoo.experiment import train
+
+    train(argv)
+
+
+def _enjoy(argv: Sequence[str]) -> None:
+    from sb3_delayed.zoo.experiment import enjoy
+
+    enjoy(argv)
+
+
+def _plot(argv: Sequence[str]) -> None:
+    from sb3_delayed.zoo.plotting import plot_main
+
+    plot_main(argv)
+
+
+def _demo(argv: Sequence[str]) -> None:
+    from sb3_delayed.zoo.demo import demo_main
+
+    demo_main(argv)
+
+
+COMMANDS: dict[str, Callable[[Sequence[str]], None]] = {
+    "train": _train,
+    "enjoy": _enjoy,
+    "plot": _plot,
+    "demo": _demo,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """
+    Run one command of the ``sb3-delayed`` command line.
+
+    :param argv: the arguments after the program name (default: ``sys.argv[1:]``)
+    :return: exit status (0 success, 2 usage error or refused hyperparameters)
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(USAGE, end="")
+        return 0 if argv else 2
+    command, arguments = argv[0], argv[1:]
+    if command not in COMMANDS:
+        print(USAGE, end="", file=sys.stderr)
+        choices = ", ".join(COMMANDS)
+        print(f"sb3-delayed: error: unknown command {command!r} (choose from {choices})", file=sys.stderr)
+        return 2
+
+    from sb3_delayed.zoo.hyperparams import HyperparameterError
+
+    try:
+        COMMANDS[command](arguments)
+    except HyperparameterError as error:
+        print(f"sb3-delayed {command}: error: {error}", file=sys.stderr)
+        return 2
+    except SystemExit as exit_:  # argparse's --help and usage errors
+        return exit_.code if isinstance(exit_.code, int) else 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
