@@ -94,6 +94,10 @@ def _validate_maze(
         raise ValueError("maze_map cells must be 0 (free) or 1 (wall)")
     if not any(cell == 0 for row in rows for cell in row):
         raise ValueError("maze_map has no free cell")
+    for row, cells in enumerate(rows):
+        for col, cell in enumerate(cells):
+            if cell == 0 and (row in (0, len(rows) - 1) or col in (0, len(cells) - 1)):
+                raise ValueError(f"maze_map must be walled in: free cell {(row, col)} lies on the border")
     for name, (row, col) in goal_cells.items():
         if not (0 <= row < len(rows) and 0 <= col < len(rows[0])):
             raise ValueError(f"{name}={(row, col)} lies outside the {len(rows)}x{len(rows[0])} maze_map")
@@ -191,9 +195,9 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
             for col, cell in enumerate(cells)
             if cell == 0
         ]
-        for row, col in self._start_cells:
-            if row in (0, len(self.maze_map) - 1) or col in (0, len(self.maze_map[0]) - 1):
-                raise ValueError(f"maze_map must be walled in: free cell {(row, col)} lies on the border")
+        self.goal_distances = {
+            name: maze_distances(self.maze_map, cell) for name, cell in self.goal_cells.items()
+        }
 
         self.action_space = self.point_env.action_space
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float32)
@@ -246,6 +250,34 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
     def start_cells(self) -> list[tuple[int, int]]:
         """The free cells ``(row, col)`` of the maze, in row-major order (goal cells included)."""
         return list(self._start_cells)
+
+    def expert_action(self, observation: np.ndarray, goal: str = "best") -> np.ndarray:
+        """
+        A scripted controller (for tests and measurements): full speed along the shortest path to ``goal``.
+
+        It steers the velocity towards the centre of the next cell of the path (the goal's centre once in
+        the goal cell), at most 5 per axis, and saturates the force; it is fast, not optimal.
+
+        :param observation: ``(x, y, vx, vy)``
+        :param goal: ``"best"`` or ``"deceptive"``
+        :return: the action in ``[-1, 1]^2``
+        """
+        if goal not in self.goal_cells:
+            raise ValueError(f"goal must be one of {sorted(self.goal_cells)}, got {goal!r}")
+        position, velocity = (
+            np.asarray(observation[:2], dtype=float),
+            np.asarray(observation[2:4], dtype=float),
+        )
+        distances = self.goal_distances[goal]
+        here = tuple(int(v) for v in self.maze.cell_xy_to_rowcol(position))
+        if distances[here] <= 0:  # in the goal cell (or, after a numerical glitch, outside the free cells)
+            waypoint = self.goal_positions[goal]
+        else:
+            neighbours = [(here[0] + dr, here[1] + dc) for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+            nearer = min((n for n in neighbours if distances[n] >= 0), key=lambda n: distances[n])
+            waypoint = self.maze.cell_rowcol_to_xy(np.array(nearer))
+        desired_velocity = np.clip(10.0 * (waypoint - position), -5.0, 5.0)
+        return np.clip(2.0 * (desired_velocity - velocity), -1.0, 1.0).astype(np.float32)
 
     def _observation(self) -> np.ndarray:
         return np.concatenate([self.point_env.data.qpos, self.point_env.data.qvel]).astype(np.float32)

@@ -1,0 +1,119 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import SAC
+
+import sb3_delayed  # noqa: F401  (registers the ids)
+from sb3_delayed.envs.point_maze import S_MAZE, U_MAZE
+from sb3_delayed.evaluation import PerCellEvaluation, evaluate_per_cell, plot_per_cell
+
+
+class ScriptedModel:
+    """An SB3-like ``predict`` that drives the ball to one goal with the maze's scripted controller."""
+
+    def __init__(self, env_id: str, goal: str) -> None:
+        self.maze = gym.make(env_id).unwrapped
+        self.goal = goal
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=False):
+        actions = np.stack([self.maze.expert_action(obs, self.goal) for obs in observation])
+        return actions, state
+
+
+@pytest.mark.parametrize(
+    "env_id, maze_map", [("sb3_delayed/SMaze-v0", S_MAZE), ("sb3_delayed/UMaze-v0", U_MAZE)]
+)
+def test_untrained_sac_gives_a_grid_of_the_maze_shape(env_id, maze_map):
+    model = SAC("MlpPolicy", gym.make(env_id), policy_kwargs={"net_arch": [8]}, seed=0)
+    evaluation = evaluate_per_cell(model, env_id, episodes_per_cell=1)
+    walls = np.array(maze_map) == 1
+    for grid in (evaluation.mean_return, evaluation.goal_share["best"], evaluation.goal_share["deceptive"]):
+        assert grid.shape == walls.shape
+        assert np.all(np.isnan(grid[walls])) and np.all(np.isfinite(grid[~walls]))
+    total_share = evaluation.goal_share["best"] + evaluation.goal_share["deceptive"]
+    assert np.all(total_share[~walls] <= 1.0)
+    # a return is 0 (no goal), 0.8 or 1.0 per episode
+    assert set(np.unique(evaluation.mean_return[~walls])) <= {0.0, 0.8, 1.0}
+
+
+@pytest.mark.parametrize("goal, value", [("best", 1.0), ("deceptive", 0.8)])
+def test_scripted_policy_reaches_its_goal_from_every_cell(goal, value):
+    env_id = "sb3_delayed/SMaze-v0"
+    evaluation = evaluate_per_cell(ScriptedModel(env_id, goal), env_id, episodes_per_cell=2)
+    other = "deceptive" if goal == "best" else "best"
+    # from the other goal's own cell the ball may start inside that goal's radius: left out
+    cells = np.array(S_MAZE) == 0
+    cells[evaluation.goal_cells[other]] = False
+    np.testing.assert_allclose(evaluation.mean_return[cells], value)
+    np.testing.assert_allclose(evaluation.goal_share[goal][cells], 1.0)
+    np.testing.assert_allclose(evaluation.goal_share[other][cells], 0.0)
+    assert evaluation.goal_cells == {"best": (1, 5), "deceptive": (10, 1)}
+
+
+def test_mixed_outcomes_are_averaged_per_cell():
+    """A policy heading to the best goal on odd episodes only: shares of 1/2 in every non-goal cell."""
+    env_id = "sb3_delayed/UMaze-v0"
+    scripted = {goal: ScriptedModel(env_id, goal) for goal in ("best", "deceptive")}
+
+    class Alternating:
+        episode = 0
+
+        def predict(self, observation, state=None, episode_start=None, deterministic=False):
+            if episode_start is not None and episode_start[0]:
+                self.episode += 1
+            return scripted["best" if self.episode % 2 else "deceptive"].predict(observation)
+
+    evaluation = evaluate_per_cell(Alternating(), env_id, episodes_per_cell=4)
+    maze = gym.make(env_id).unwrapped
+    for cell in maze.start_cells():
+        if cell in maze.goal_cells.values():
+            continue
+        assert evaluation.goal_share["best"][cell] == pytest.approx(0.5)
+        assert evaluation.mean_return[cell] == pytest.approx(0.9)
+
+
+def test_reproducible_save_load_and_average(tmp_path):
+    env_id = "sb3_delayed/UMaze-v0"
+    model = SAC("MlpPolicy", gym.make(env_id), policy_kwargs={"net_arch": [8]}, seed=1)
+    # the reset noise is seeded per cell: a deterministic policy gives the same grid twice
+    first = evaluate_per_cell(model, env_id, episodes_per_cell=2, seed=5)
+    second = evaluate_per_cell(model, env_id, episodes_per_cell=2, seed=5)
+    np.testing.assert_array_equal(first.mean_return, second.mean_return)
+
+    path = str(tmp_path / "grid.npz")
+    first.save(path)
+    loaded = PerCellEvaluation.load(path)
+    np.testing.assert_array_equal(loaded.mean_return, first.mean_return)
+    np.testing.assert_array_equal(loaded.goal_share["deceptive"], first.goal_share["deceptive"])
+    assert loaded.goal_cells == first.goal_cells and loaded.env_id == env_id
+
+    shifted = PerCellEvaluation.load(path)
+    shifted.mean_return = shifted.mean_return + 1.0
+    average = PerCellEvaluation.average([first, shifted])
+    np.testing.assert_allclose(average.mean_return, first.mean_return + 0.5)
+    assert average.n_seeds == 2
+
+
+def test_plot_per_cell(tmp_path):
+    import matplotlib.pyplot as plt
+
+    env_id = "sb3_delayed/SMaze-v0"
+    evaluation = evaluate_per_cell(ScriptedModel(env_id, "deceptive"), env_id, episodes_per_cell=1)
+    figure, axes = plt.subplots(1, 2)
+    image = plot_per_cell(evaluation, ax=axes[0], title="return")
+    plot_per_cell(evaluation, ax=axes[1], quantity="deceptive_share")
+    figure.colorbar(image, ax=axes)
+    # one annotation per free cell
+    assert len(axes[0].texts) == int((np.array(S_MAZE) == 0).sum())
+    figure.savefig(tmp_path / "grid.png")
+    plt.close(figure)
+    with pytest.raises(ValueError, match="quantity"):
+        plot_per_cell(evaluation, quantity="median")
+
+
+def test_bad_arguments():
+    model = ScriptedModel("sb3_delayed/SMaze-v0", "best")
+    with pytest.raises(ValueError, match="episodes_per_cell"):
+        evaluate_per_cell(model, "sb3_delayed/SMaze-v0", episodes_per_cell=0)
+    with pytest.raises(ValueError, match="start_cells"):
+        evaluate_per_cell(model, "Pendulum-v1", episodes_per_cell=1)
