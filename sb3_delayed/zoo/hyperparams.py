@@ -41,6 +41,10 @@ class HyperparameterError(ValueError):
     """A hyperparameter file entry the algorithm refuses (raised before any environment step)."""
 
 
+def _source_tree() -> Path:
+    return Path(__file__).resolve().parents[2] / _FOLDER
+
+
 def hyperparams_dir() -> Path:
     """
     Folder of the shipped hyperparameter files.
@@ -49,7 +53,7 @@ def hyperparams_dir() -> Path:
         copy installed with the package's data files
     :raises FileNotFoundError: if neither exists (broken installation)
     """
-    source_tree = Path(__file__).resolve().parents[2] / _FOLDER
+    source_tree = _source_tree()
     if (source_tree / "gsac.yml").is_file():
         return source_tree
     try:
@@ -58,7 +62,7 @@ def hyperparams_dir() -> Path:
         files = []
     for file in files:
         if file.name == "gsac.yml" and file.parent.name == _FOLDER:
-            return Path(str(file.locate())).parent
+            return Path(str(file.locate())).resolve().parent
     raise FileNotFoundError(
         f"The hyperparameter files of {_DIST_NAME} ({_FOLDER}/gsac.yml) are neither in the source tree nor "
         "among the installed data files: reinstall the package."
