@@ -65,7 +65,7 @@ def run_stationary(mazes: list[str], delays: list[int], runs: int, max_iter: int
                 "average_reward": average,
                 "weighted_return": weighted,
                 "converged": bool(result.converged),
-                "cycle": bool(result.cycle is not None and result.cycle is not False),
+                "cycle": bool(result.cycle),
                 "n_iter": int(result.n_iter),
                 "seconds": seconds,
             }
