@@ -1,10 +1,11 @@
-"""Delayed geometric discounts Phi_D(t) (SPEC section 1) and their shifted criteria (SPEC section 4)."""
+"""Delayed geometric discounts Phi_D(t) and their shifted criteria f^n(eta)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.signal import lfilter
 
 
 def _as_gammas(gammas: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -18,9 +19,7 @@ def _as_gammas(gammas: Sequence[float] | np.ndarray) -> np.ndarray:
         raise ValueError(f"gammas must be finite, got {values.tolist()}")
     bad = np.flatnonzero((values <= 0.0) | (values >= 1.0))
     if bad.size:
-        raise ValueError(
-            f"gammas must lie strictly inside (0, 1); gammas[{bad[0]}] = {values[bad[0]]!r}"
-        )
+        raise ValueError(f"gammas must lie strictly inside (0, 1); gammas[{bad[0]}] = {values[bad[0]]!r}")
     return values
 
 
@@ -51,7 +50,9 @@ class DelayedDiscount:
     :param weights: the D+1 real weights ``w_d``; default one-hot on D (the paper's ``L_D``).
     """
 
-    def __init__(self, gammas: Sequence[float] | np.ndarray, weights: Sequence[float] | np.ndarray | None = None):
+    def __init__(
+        self, gammas: Sequence[float] | np.ndarray, weights: Sequence[float] | np.ndarray | None = None
+    ):
         self.gammas: np.ndarray = _as_gammas(gammas)
         self.weights: np.ndarray = _as_weights(weights, self.gammas.size)
         self.gammas.setflags(write=False)
@@ -75,17 +76,13 @@ class DelayedDiscount:
         table = np.zeros((self.n_levels, horizon))
         if horizon == 0:
             return table
-        # Phi_0(t) = gamma_0^t, computed by repeated products (no pow of huge exponents)
-        table[0, 0] = 1.0
-        for t in range(1, horizon):
-            table[0, t] = self.gammas[0] * table[0, t - 1]
-        # recurrence: Phi_d(t) = Phi_{d-1}(t) + gamma_d * Phi_d(t-1)
+        # Phi_0(t) = gamma_0^t, by repeated products (the first-order filter of an impulse)
+        impulse = np.zeros(horizon)
+        impulse[0] = 1.0
+        table[0] = lfilter([1.0], [1.0, -self.gammas[0]], impulse)
+        # recurrence: Phi_d(t) = Phi_{d-1}(t) + gamma_d * Phi_d(t-1), a first-order filter of Phi_{d-1}
         for d in range(1, self.n_levels):
-            gamma = self.gammas[d]
-            row, previous_level = table[d], table[d - 1]
-            row[0] = 1.0
-            for t in range(1, horizon):
-                row[t] = previous_level[t] + gamma * row[t - 1]
+            table[d] = lfilter([1.0], [1.0, -self.gammas[d]], table[d - 1])
         return table
 
     def eta(self, horizon: int) -> np.ndarray:
@@ -94,7 +91,7 @@ class DelayedDiscount:
 
     @property
     def gamma_matrix(self) -> np.ndarray:
-        """Upper-triangular ``Gamma[i, j] = gamma_i`` for ``j >= i`` (SPEC section 4)."""
+        """Upper-triangular ``Gamma[i, j] = gamma_i`` for ``j >= i``: ``f(eta)`` has weights ``Gamma @ w``."""
         return np.triu(np.repeat(self.gammas[:, None], self.n_levels, axis=1))
 
     def gamma_power(self, n: int) -> np.ndarray:
