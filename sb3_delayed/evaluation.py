@@ -61,9 +61,13 @@ class PerCellEvaluation:
         return self.maze_map.shape
 
     def save(self, path: str) -> None:
-        """Write the grids to a ``.npz`` file (``path`` should end in ``.npz``)."""
+        """Write the grids to ``path`` in numpy's ``.npz`` format (the name is kept as given)."""
+        with open(path, "wb") as handle:
+            self._save(handle)
+
+    def _save(self, handle: Any) -> None:
         np.savez(
-            path,
+            handle,
             env_id=self.env_id,
             maze_map=self.maze_map,
             goal_cells=np.array([self.goal_cells[goal] for goal in GOALS]),

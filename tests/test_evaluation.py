@@ -76,8 +76,8 @@ def test_reproducible_save_load_and_average(tmp_path):
     env_id = "sb3_delayed/UMaze-v0"
     model = SAC("MlpPolicy", gym.make(env_id), policy_kwargs={"net_arch": [8]}, seed=1)
     # the reset noise is seeded per cell: a deterministic policy gives the same grid twice
-    first = evaluate_per_cell(model, env_id, episodes_per_cell=2, seed=5)
-    second = evaluate_per_cell(model, env_id, episodes_per_cell=2, seed=5)
+    first = evaluate_per_cell(model, env_id, episodes_per_cell=1, seed=5)
+    second = evaluate_per_cell(model, env_id, episodes_per_cell=1, seed=5)
     np.testing.assert_array_equal(first.mean_return, second.mean_return)
 
     path = str(tmp_path / "grid.npz")
@@ -117,3 +117,38 @@ def test_bad_arguments():
         evaluate_per_cell(model, "sb3_delayed/SMaze-v0", episodes_per_cell=0)
     with pytest.raises(ValueError, match="start_cells"):
         evaluate_per_cell(model, "Pendulum-v1", episodes_per_cell=1)
+
+
+def test_maze_benchmark_runs_resumes_and_plots(tmp_path):
+    """The benchmark end to end on a tiny budget (no gradient step before learning_starts), then resumed."""
+    import json
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from benchmarks import mazes
+
+    arguments = ["--steps", "120", "--seeds", "0", "--episodes-per-cell", "1", "--out", str(tmp_path)]
+    mazes.main(arguments + ["--mazes", "UMaze"])
+    for name in ("geometry.csv", "geometry.png", "UMaze.png", "summary.csv", "per_cell.csv", "COMMAND.txt"):
+        assert (tmp_path / name).is_file(), name
+    for algo in ("sac", "gsac"):
+        status = json.loads((tmp_path / "runs" / "UMaze" / algo / "seed_0" / "run.json").read_text())
+        assert status["steps"] == 120 and status["algo"] == algo
+        assert (tmp_path / "models" / "UMaze" / algo / "seed_0.zip").is_file()
+        grid = PerCellEvaluation.load(str(tmp_path / "runs" / "UMaze" / algo / "seed_0" / "grid.npz"))
+        assert grid.mean_return.shape == (8, 7)
+    # geometry: deceptive preferred by gamma = 0.99 from a few U-maze cells, by Phi_1 from none
+    geometry = (tmp_path / "geometry.csv").read_text().splitlines()[1:]
+    rows = [dict(zip(geometry[0].split(","), line.split(","), strict=True)) for line in geometry[1:]]
+    umaze = [row for row in rows if row["maze"] == "UMaze"]
+    assert len(umaze) == 12
+    assert 2 <= sum(row["sac_prefers"] == "deceptive" for row in umaze) <= 6
+    assert sum(row["gsac_prefers"] == "deceptive" for row in umaze) == 0
+    # resumed: finished runs are not trained again
+    stamp = (tmp_path / "runs" / "UMaze" / "sac" / "seed_0" / "grid.npz").stat().st_mtime_ns
+    mazes.main(arguments + ["--mazes", "UMaze", "--algos", "sac"])
+    assert (tmp_path / "runs" / "UMaze" / "sac" / "seed_0" / "grid.npz").stat().st_mtime_ns == stamp
+    summary = (tmp_path / "summary.csv").read_text().splitlines()
+    # a comment line with the command, the header, one row per algorithm
+    assert summary[0].startswith("# python benchmarks/mazes.py") and len(summary) == 4

@@ -1,0 +1,376 @@
+"""SAC against GSAC (D = 1) in the continuous deceptive mazes: which goal is reached from each start cell.
+
+Three stages, each resumable (a finished file is never recomputed, every file is written atomically):
+
+1. ``geometry``: the scripted controller's arrival times at both goals from every cell, and the goal a
+   ``gamma = 0.99`` agent and a ``Phi_1`` (GSAC) agent would prefer at those times -> ``geometry.csv``,
+   ``geometry.png``;
+2. training: SAC and GSAC with the rl-zoo hyperparameters of ``zoo_hyperparams/{sac,gsac}.yml`` (identical
+   apart from the delay keys; the step budget is ``--steps``), then ``evaluate_per_cell`` ->
+   ``runs/<maze>/<algo>/seed_<s>/{grid.npz,run.json}`` and ``models/...`` (not committed);
+3. summary: per-cell CSV, per-(maze, algo) summary CSV, and one figure per maze (``<maze>.png``) with
+   the seed-averaged mean return and best-goal share of SAC and GSAC.
+
+Usage::
+
+    python benchmarks/mazes.py --steps 30000 --seeds 0 1 2 3 4     # the sweep (resumes)
+    python benchmarks/mazes.py --summary-only                      # redraw from finished runs
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+if __package__ in (None, ""):
+    # run as a script: import ``benchmarks`` as a package from the repository root
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
+from benchmarks._common import atomic_save, atomic_write_json, atomic_write_text, read_json  # noqa: E402
+from sb3_delayed.discount import DelayedDiscount  # noqa: E402
+from sb3_delayed.evaluation import GOALS, PerCellEvaluation, evaluate_per_cell, plot_per_cell  # noqa: E402
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+MAZES = {"SMaze": "sb3_delayed/SMaze-v0", "UMaze": "sb3_delayed/UMaze-v0"}
+ALGOS = ("sac", "gsac")
+DELAY_KEYS = ("delay", "gammas", "delay_weights", "delayed_update_ratio", "critic_layout", "normalize_levels")
+SAC_GAMMA = 0.99
+
+
+# ----------------------------------------------------------------------------------------------
+# Hyperparameters
+# ----------------------------------------------------------------------------------------------
+def load_hyperparams(algo: str, env_id: str, hyperparams_dir: Path) -> dict[str, Any]:
+    """The rl-zoo entry of ``env_id`` in ``<hyperparams_dir>/<algo>.yml``, without ``n_timesteps``."""
+    import yaml
+
+    with open(hyperparams_dir / f"{algo}.yml") as handle:
+        table = yaml.safe_load(handle)
+    if env_id not in table:
+        raise ValueError(f"no entry for env_id={env_id!r} in {hyperparams_dir / f'{algo}.yml'}")
+    hyperparams = dict(table[env_id])
+    hyperparams.pop("n_timesteps", None)
+    return hyperparams
+
+
+def checked_hyperparams(env_id: str, hyperparams_dir: Path) -> dict[str, dict[str, Any]]:
+    """SAC's and GSAC's settings for ``env_id``; ``ValueError`` unless they differ only by the delay."""
+    settings = {algo: load_hyperparams(algo, env_id, hyperparams_dir) for algo in ALGOS}
+    common = {algo: {k: v for k, v in hp.items() if k not in DELAY_KEYS} for algo, hp in settings.items()}
+    if common["sac"] != common["gsac"]:
+        raise ValueError(f"SAC and GSAC hyperparameters of {env_id} differ beyond the delay: {common}")
+    if settings["gsac"].get("delay", 1) != 1:
+        raise ValueError(f"this benchmark compares GSAC with delay 1, got {settings['gsac']['delay']}")
+    return settings
+
+
+def make_model(algo: str, env_id: str, seed: int, hyperparams: dict[str, Any]):
+    from stable_baselines3 import SAC
+
+    from sb3_delayed import GSAC
+
+    hyperparams = dict(hyperparams)
+    policy = hyperparams.pop("policy", "MlpPolicy")
+    algo_class = SAC if algo == "sac" else GSAC
+    return algo_class(policy, gym.make(env_id), seed=seed, verbose=0, **hyperparams)
+
+
+# ----------------------------------------------------------------------------------------------
+# Stage 1: geometry, measured with the scripted controller
+# ----------------------------------------------------------------------------------------------
+def scripted_arrival(env: gym.Env, cell: tuple[int, int], goal: str) -> tuple[int | None, str | None]:
+    """Step at which the scripted controller, started at ``cell``'s centre, ends its episode, and where."""
+    obs, _ = env.reset(options={"reset_cell": cell})
+    for step in range(1, env.spec.max_episode_steps + 1):
+        obs, _, terminated, truncated, info = env.step(env.unwrapped.expert_action(obs, goal))
+        if terminated or truncated:
+            return (step, info["goal"]) if terminated else (None, None)
+    return None, None
+
+
+def measure_geometry(out_dir: Path, gsac_gammas: list[float]) -> list[dict[str, Any]]:
+    """Arrival times at both goals from every cell (no reset noise) and the goal each criterion prefers."""
+    discount = DelayedDiscount(gsac_gammas)
+    horizon = gym.spec(MAZES["SMaze"]).max_episode_steps
+    phi = discount.eta(horizon)
+    rows = []
+    for maze_name, env_id in MAZES.items():
+        env = gym.make(env_id, position_noise_range=0.0)
+        maze = env.unwrapped
+        for cell in maze.start_cells():
+            if cell in maze.goal_cells.values():
+                continue
+            arrival = {goal: scripted_arrival(env, cell, goal) for goal in GOALS}
+            t_best, t_deceptive = arrival["best"][0], arrival["deceptive"][0]
+            row = {
+                "maze": maze_name,
+                "row": cell[0],
+                "col": cell[1],
+                "cells_to_best": int(maze.goal_distances["best"][cell]),
+                "cells_to_deceptive": int(maze.goal_distances["deceptive"][cell]),
+                "steps_to_best": t_best,
+                "steps_to_deceptive": t_deceptive,
+            }
+            if t_best is not None and t_deceptive is not None:
+                # a reward arriving at step t is weighted gamma^(t-1) (SAC) or Phi_1(t-1) (GSAC). gamma^t
+                # decreases, so SAC's best plan is the fastest arrival; Phi_1 rises up to t ~ 1/(1-gamma), so
+                # GSAC's best plan arrives at the latest step <= horizon that maximises it (the ball can wait)
+                best_weight = phi[t_best - 1 : horizon].max()
+                deceptive_weight = phi[t_deceptive - 1 : horizon].max()
+                sac_values = (1.0 * SAC_GAMMA ** (t_best - 1), 0.8 * SAC_GAMMA ** (t_deceptive - 1))
+                gsac_values = (1.0 * best_weight, 0.8 * deceptive_weight)
+                row["sac_prefers"] = "best" if sac_values[0] >= sac_values[1] else "deceptive"
+                row["gsac_prefers"] = "best" if gsac_values[0] >= gsac_values[1] else "deceptive"
+            rows.append(row)
+        env.close()
+    columns = list(rows[0])[:7]
+    buffer = io.StringIO()
+    buffer.write(
+        f"# scripted controller, no reset noise, action_repeat={maze.action_repeat}; SAC gamma={SAC_GAMMA}; "
+        f"GSAC gammas={gsac_gammas} (arrival at the best step <= {horizon})\n"
+    )
+    writer = csv.DictWriter(buffer, fieldnames=columns + ["sac_prefers", "gsac_prefers"], lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(out_dir / "geometry.csv", buffer.getvalue())
+    return rows
+
+
+def plot_geometry(rows: list[dict[str, Any]], out_dir: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 4, figsize=(11, 4.2))
+    for maze_index, (maze_name, env_id) in enumerate(MAZES.items()):
+        maze = gym.make(env_id).unwrapped
+        for algo_index, algo in enumerate(ALGOS):
+            value = np.full(np.shape(maze.maze_map), np.nan)
+            for row in rows:
+                if row["maze"] == maze_name and row.get(f"{algo}_prefers"):
+                    value[row["row"], row["col"]] = 1.0 if row[f"{algo}_prefers"] == "best" else 0.8
+            for goal, cell in maze.goal_cells.items():
+                value[cell] = maze.goal_rewards[goal]
+            no_share = {goal: np.full_like(value, np.nan) for goal in GOALS}
+            grid = PerCellEvaluation(
+                env_id, np.asarray(maze.maze_map), dict(maze.goal_cells), value, no_share, 0
+            )
+            label = "gamma=0.99" if algo == "sac" else "Phi_1 (GSAC)"
+            plot_per_cell(
+                grid,
+                ax=axes[2 * maze_index + algo_index],
+                vmin=0.7,
+                vmax=1.0,
+                title=f"{maze_name}: goal preferred by\n{label} (scripted times)",
+            )
+    figure.tight_layout()
+    atomic_save(out_dir / "geometry.png", lambda path: figure.savefig(path, format="png", dpi=130))
+    plt.close(figure)
+
+
+# ----------------------------------------------------------------------------------------------
+# Stage 2: training and per-cell evaluation of one run
+# ----------------------------------------------------------------------------------------------
+def run_one(
+    out_dir: Path,
+    maze_name: str,
+    algo: str,
+    seed: int,
+    steps: int,
+    hyperparams: dict[str, Any],
+    episodes: int,
+) -> dict[str, Any]:
+    """Train one model and evaluate it per cell, unless that run already finished with this budget."""
+    run_dir = out_dir / "runs" / maze_name / algo / f"seed_{seed}"
+    status = read_json(run_dir / "run.json")
+    if status is not None and status.get("steps") == steps and (run_dir / "grid.npz").is_file():
+        return status
+    env_id = MAZES[maze_name]
+    model = make_model(algo, env_id, seed, hyperparams)
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps, progress_bar=True)
+    train_s = time.perf_counter() - start
+    model_path = out_dir / "models" / maze_name / algo / f"seed_{seed}.zip"
+    atomic_save(model_path, model.save)
+    start = time.perf_counter()
+    evaluation = evaluate_per_cell(model, env_id, episodes_per_cell=episodes, seed=1000 + seed)
+    eval_s = time.perf_counter() - start
+    atomic_save(run_dir / "grid.npz", evaluation.save)
+    status = {
+        "maze": maze_name,
+        "env_id": env_id,
+        "algo": algo,
+        "seed": seed,
+        "steps": steps,
+        "episodes_per_cell": episodes,
+        "hyperparams": hyperparams,
+        "train_wall_s": round(train_s, 1),
+        "steps_per_s": round(steps / train_s, 2),
+        "eval_wall_s": round(eval_s, 1),
+    }
+    atomic_write_json(run_dir / "run.json", status)
+    return status
+
+
+# ----------------------------------------------------------------------------------------------
+# Stage 3: CSV and figures from the finished runs
+# ----------------------------------------------------------------------------------------------
+def finished_runs(
+    out_dir: Path, steps: int | None
+) -> dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]]:
+    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]] = {}
+    for status_path in sorted(out_dir.glob("runs/*/*/seed_*/run.json")):
+        status = read_json(status_path)
+        grid_path = status_path.parent / "grid.npz"
+        if status is None or not grid_path.is_file() or (steps is not None and status["steps"] != steps):
+            continue
+        runs.setdefault((status["maze"], status["algo"]), []).append(
+            (status["seed"], PerCellEvaluation.load(str(grid_path)))
+        )
+    return runs
+
+
+def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, Any]]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = finished_runs(out_dir, steps)
+    per_cell = io.StringIO()
+    per_cell.write(f"# {command}\n")
+    cell_writer = csv.writer(per_cell, lineterminator="\n")
+    cell_writer.writerow(
+        ["maze", "algo", "seed", "row", "col", "mean_return", "best_share", "deceptive_share"]
+    )
+    summary_rows = []
+    for (maze_name, algo), seeds in sorted(runs.items()):
+        for seed, grid in seeds:
+            for row, col in zip(*np.nonzero(np.isfinite(grid.mean_return)), strict=True):
+                cell_writer.writerow(
+                    [
+                        maze_name,
+                        algo,
+                        seed,
+                        row,
+                        col,
+                        f"{grid.mean_return[row, col]:.4f}",
+                        f"{grid.goal_share['best'][row, col]:.4f}",
+                        f"{grid.goal_share['deceptive'][row, col]:.4f}",
+                    ]
+                )
+        average = PerCellEvaluation.average([grid for _, grid in seeds])
+        free = np.isfinite(average.mean_return)
+        per_seed_best = [float(np.mean(grid.goal_share["best"][free] > 0.5)) for _, grid in seeds]
+        summary_rows.append(
+            {
+                "maze": maze_name,
+                "algo": algo,
+                "n_seeds": len(seeds),
+                "seeds": " ".join(str(seed) for seed, _ in seeds),
+                "mean_return": round(float(np.mean(average.mean_return[free])), 4),
+                "best_share": round(float(np.mean(average.goal_share["best"][free])), 4),
+                "deceptive_share": round(float(np.mean(average.goal_share["deceptive"][free])), 4),
+                "no_goal_share": round(
+                    float(
+                        1 - np.mean(average.goal_share["best"][free] + average.goal_share["deceptive"][free])
+                    ),
+                    4,
+                ),
+                "cells_mostly_best_per_seed": " ".join(f"{v:.3f}" for v in per_seed_best),
+            }
+        )
+    atomic_write_text(out_dir / "per_cell.csv", per_cell.getvalue())
+    if summary_rows:
+        summary = io.StringIO()
+        summary.write(f"# {command}\n")
+        writer = csv.DictWriter(summary, fieldnames=list(summary_rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(summary_rows)
+        atomic_write_text(out_dir / "summary.csv", summary.getvalue())
+
+    for maze_name in MAZES:
+        arms = [(algo, runs[(maze_name, algo)]) for algo in ALGOS if (maze_name, algo) in runs]
+        if not arms:
+            continue
+        figure, axes = plt.subplots(2, len(arms), figsize=(2.6 * len(arms) + 1.2, 7.2), squeeze=False)
+        for column, (algo, seeds) in enumerate(arms):
+            average = PerCellEvaluation.average([grid for _, grid in seeds])
+            name = "SAC" if algo == "sac" else "GSAC (D=1)"
+            footer = f"{len(seeds)} seed(s), {steps or '?'} steps"
+            image = plot_per_cell(average, ax=axes[0, column], title=f"{name}: mean return\n{footer}")
+            share = plot_per_cell(
+                average,
+                ax=axes[1, column],
+                quantity="best_share",
+                cmap="RdYlGn",
+                title=f"{name}: share ending at best goal\n{footer}",
+            )
+        figure.colorbar(image, ax=axes[0, :].tolist(), shrink=0.8)
+        figure.colorbar(share, ax=axes[1, :].tolist(), shrink=0.8)
+        atomic_save(
+            out_dir / f"{maze_name}.png", lambda path, f=figure: f.savefig(path, format="png", dpi=130)
+        )
+        plt.close(figure)
+    return summary_rows
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=30_000, help="training steps per run")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--mazes", nargs="+", default=list(MAZES), choices=list(MAZES))
+    parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=list(ALGOS))
+    parser.add_argument("--episodes-per-cell", type=int, default=10)
+    parser.add_argument("--out", type=Path, default=REPO_ROOT / "results" / "mazes")
+    parser.add_argument("--hyperparams-dir", type=Path, default=REPO_ROOT / "zoo_hyperparams")
+    parser.add_argument("--summary-only", action="store_true", help="only redraw CSV and figures")
+    args = parser.parse_args(argv)
+    command = "python benchmarks/mazes.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    start = time.perf_counter()
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    import torch
+
+    torch.set_num_threads(1)
+    settings = {maze: checked_hyperparams(env_id, args.hyperparams_dir) for maze, env_id in MAZES.items()}
+    if not args.summary_only:
+        if not (args.out / "geometry.csv").is_file():
+            rows = measure_geometry(args.out, settings["SMaze"]["gsac"].get("gammas", [SAC_GAMMA] * 2))
+            plot_geometry(rows, args.out)
+        atomic_write_text(args.out / "COMMAND.txt", command + "\n")
+        # seed-major order: both algorithms on both mazes get their first seeds before anyone gets a fifth
+        for seed in args.seeds:
+            for maze_name in args.mazes:
+                for algo in args.algos:
+                    status = run_one(
+                        args.out,
+                        maze_name,
+                        algo,
+                        seed,
+                        args.steps,
+                        settings[maze_name][algo],
+                        args.episodes_per_cell,
+                    )
+                    print(
+                        f"{maze_name} {algo} seed {seed}: {status['steps']} steps, "
+                        f"{status['steps_per_s']} steps/s, train {status['train_wall_s']} s",
+                        flush=True,
+                    )
+    for row in summarize(args.out, args.steps, command):
+        print(row)
+    print(f"wall time {time.perf_counter() - start:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
