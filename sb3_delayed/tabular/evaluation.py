@@ -31,7 +31,8 @@ MAX_VALUE = 1e300
 def check_value_scale(mdp: TabularMDP, discount: DelayedDiscount) -> float:
     """Bound on ``|Q_d|``: ``max |r| * prod_{i<=d} 1/(1-gamma_i)``; raise ``OverflowError`` when too large."""
     max_reward = float(np.max(np.abs(mdp.rewards)))
-    scale = max_reward * float(np.max(discount.level_masses()))
+    with np.errstate(over="ignore"):
+        scale = max_reward * float(np.max(discount.level_masses()))
     if not np.isfinite(scale) or scale > MAX_VALUE:
         raise OverflowError(
             f"values of order max|r| * prod_d 1/(1-gamma_d) = {scale:.3g} overflow float64 "

@@ -24,6 +24,7 @@ a purely relative tolerance (values reach 1e210, and values as small as 0.9^1000
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 import scipy.sparse as sp
@@ -268,10 +269,9 @@ class IncrementalGraphValues:
         eta_update = []
         for state in affected_list:
             node_levels = self.values[state]
-            eta_update.append(sum(w * v for w, v in zip(level_weights, node_levels, strict=True)))
-            self.bootstrap_value[state] = sum(
-                w * v for w, v in zip(bootstrap_weights, node_levels, strict=True)
-            )
+            eta_update.append(sum(map(operator.mul, level_weights, node_levels)))  # <w, V(s)>
+            # <Gamma w, V(s)>
+            self.bootstrap_value[state] = sum(map(operator.mul, bootstrap_weights, node_levels))
         self.eta_value[affected_list] = eta_update
         candidates: set[int] = set()
         for state in affected_list:
