@@ -28,8 +28,11 @@ from pathlib import Path
 from typing import Any
 
 if __package__ in (None, ""):
-    # run as a script: import ``benchmarks`` as a package from the repository root
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    # run as a script: the script's folder must not shadow the ``mujoco`` package with benchmarks/mujoco.py,
+    # and ``benchmarks`` is imported as a package from the repository root
+    _here = Path(__file__).resolve().parent
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _here]
+    sys.path.insert(0, str(_here.parent))
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
