@@ -26,7 +26,7 @@ from sb3_delayed.experiments.common import (
     paper_discount,
     parse_int_list,
 )
-from sb3_delayed.experiments.stationary import write_rows
+from sb3_delayed.experiments.stationary import read_rows, write_rows
 
 COLUMNS = ["maze", "delay", "tail", "horizon", "average_reward", "weighted_return", "seconds"]
 REFERENCE_COLUMNS = ["maze", "delay", "init", "run", "average_reward", "weighted_return", "converged"]
@@ -92,6 +92,11 @@ def run_h_close(mazes: list[str], delays: list[int], horizons: list[int], tails=
     return rows
 
 
+def line_width(index: int, count: int) -> float:
+    """Decreasing widths, so that curves which coincide stay visible under each other."""
+    return 1.2 + 2.4 * (count - 1 - index) / max(count - 1, 1)
+
+
 def plot_h_close(rows: list[dict], references: list[dict], path) -> None:
     """Rows: tails; columns: mazes. Solid: average reward, dashed: normalised Phi_D-weighted return."""
     import matplotlib.pyplot as plt
@@ -116,9 +121,9 @@ def plot_h_close(rows: list[dict], references: list[dict], path) -> None:
                     key=lambda row: row["horizon"],
                 )
                 horizons = [row["horizon"] for row in selected]
-                color = DELAY_COLORS[k % len(DELAY_COLORS)]
-                ax.plot(horizons, [row["average_reward"] for row in selected], "-", color=color)
-                ax.plot(horizons, [row["weighted_return"] for row in selected], "--", color=color)
+                color, width = DELAY_COLORS[k % len(DELAY_COLORS)], line_width(k, len(delays))
+                ax.plot(horizons, [row["average_reward"] for row in selected], "-", color=color, lw=width)
+                ax.plot(horizons, [row["weighted_return"] for row in selected], "--", color=color, lw=width)
             maze_references = [row for row in references if row["maze"] == maze]
             if maze_references:
                 best = max(maze_references, key=lambda row: row["weighted_return"])
@@ -130,7 +135,13 @@ def plot_h_close(rows: list[dict], references: list[dict], path) -> None:
                 ax.set_xlabel("non-stationary horizon H")
         axes[i][0].set_ylabel("reward units")
     handles = [
-        Line2D([], [], color=DELAY_COLORS[k % len(DELAY_COLORS)], label=f"D = {delay}")
+        Line2D(
+            [],
+            [],
+            color=DELAY_COLORS[k % len(DELAY_COLORS)],
+            lw=line_width(k, len(delays)),
+            label=f"D = {delay}",
+        )
         for k, delay in enumerate(delays)
     ]
     reference_delay = references[0]["delay"] if references else None
@@ -164,11 +175,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--tails", default="exact,scaled", help="comma list of exact, scaled")
     parser.add_argument("--reference-delay", type=int, default=5, help="D of the stationary reference (5)")
     parser.add_argument("--reference-runs", type=int, default=25, help="random starts of the reference (25)")
+    parser.add_argument("--replot", action="store_true", help="only redraw the figure from the CSVs")
     args = parser.parse_args(argv)
     recorder = Recorder("h_close", args.out, argv)
 
     mazes = [name.strip() for name in args.mazes.split(",") if name.strip()]
     tails = [name.strip() for name in args.tails.split(",") if name.strip()]
+    if args.replot:
+        plot_h_close(
+            read_rows(args.out / "h_close.csv"),
+            read_rows(args.out / "h_close_reference.csv"),
+            args.out / "h_close.png",
+        )
+        return
     rows = run_h_close(mazes, args.delays, args.horizons, tails)
     references = []
     for maze in tqdm(mazes, desc="stationary reference", unit="maze"):

@@ -89,7 +89,7 @@ def plot_stationary(rows: list[dict], path) -> None:
             ]
             if all(random_values):
                 mean = np.array([np.mean(values) for values in random_values])
-                ax.plot(delays, mean, style, color="tab:blue", marker="o", markersize=3)
+                ax.plot(delays, mean, style, color="tab:blue", lw=4.5, alpha=0.45, marker="o", markersize=6)
                 ax.fill_between(
                     delays,
                     [min(v) for v in random_values],
@@ -101,7 +101,7 @@ def plot_stationary(rows: list[dict], path) -> None:
                 next(row[metric] for row in maze_rows if row["delay"] == d and row["init"] == "geometric")
                 for d in delays
             ]
-            ax.plot(delays, geometric, style, color="tab:red", marker="s", markersize=3)
+            ax.plot(delays, geometric, style, color="tab:red", lw=1.4, marker="s", markersize=3)
         # how many random starts did not converge (cycle or iteration cap), written above each D
         for d in delays:
             failed = sum(
@@ -123,14 +123,13 @@ def plot_stationary(rows: list[dict], path) -> None:
                     annotation_clip=False,
                 )
         ax.axhline(1.0, color="green", lw=0.6, alpha=0.5)
-        ax.axhline(0.9, color="tab:blue", lw=0.6, alpha=0.3)
         ax.set(title=MAZE_TITLES.get(maze, maze), xlabel="delay D", xticks=delays)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("reward units")
     from matplotlib.lines import Line2D
 
     handles = [
-        Line2D([], [], color="tab:blue", label="random start: mean (band: min-max)"),
+        Line2D([], [], color="tab:blue", lw=4.5, alpha=0.45, label="random starts: mean (band: min-max)"),
         Line2D([], [], color="tab:red", label=r"$\gamma_0$-optimal start"),
         Line2D([], [], color="gray", ls="-", label="average reward over 4000 steps"),
         Line2D([], [], color="gray", ls="--", label=r"$\Phi_D$-weighted return / $\sum\Phi_D$"),
@@ -156,18 +155,40 @@ def write_rows(rows: list[dict], path, columns: list[str]) -> None:
             )
 
 
+def read_rows(path) -> list[dict]:
+    """Rows of a CSV written by :func:`write_rows`, numbers and booleans parsed back."""
+
+    def parse(value: str):
+        if value in ("True", "False"):
+            return value == "True"
+        for kind in (int, float):
+            try:
+                return kind(value)
+            except ValueError:
+                pass
+        return value
+
+    with open(path, newline="") as handle:
+        return [{key: parse(value) for key, value in row.items()} for row in csv.DictReader(handle)]
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = output_parser(__doc__.splitlines()[0])
     parser.add_argument("--mazes", default=",".join(MAZES), help=f"comma list of {', '.join(MAZES)}")
     parser.add_argument("--delays", type=parse_int_list, default=list(range(11)), help="e.g. 0-10 (default)")
     parser.add_argument("--runs", type=int, default=25, help="random starts per (maze, D) (default 25)")
     parser.add_argument("--max-iter", type=int, default=None, help="iteration cap of policy iteration")
+    parser.add_argument("--replot", action="store_true", help="only redraw the figure from the CSV")
     args = parser.parse_args(argv)
     recorder = Recorder("stationary", args.out, argv)
 
     mazes = [name.strip() for name in args.mazes.split(",") if name.strip()]
-    rows = run_stationary(mazes, args.delays, args.runs, args.max_iter)
-    write_rows(rows, args.out / "stationary.csv", COLUMNS)
+    if args.replot:
+        rows = read_rows(args.out / "stationary.csv")
+        mazes = list(dict.fromkeys(row["maze"] for row in rows))
+    else:
+        rows = run_stationary(mazes, args.delays, args.runs, args.max_iter)
+        write_rows(rows, args.out / "stationary.csv", COLUMNS)
     plot_stationary(rows, args.out / "stationary.png")
 
     lines = []
@@ -181,7 +202,8 @@ def main(argv: list[str] | None = None) -> None:
                 f"at delays {sorted({row['delay'] for row in failed})}"
             )
     print("\n".join(lines))
-    recorder.finish("\n".join(lines))
+    if not args.replot:  # a redrawn figure keeps the command file of the run that made the CSV
+        recorder.finish("\n".join(lines))
 
 
 if __name__ == "__main__":

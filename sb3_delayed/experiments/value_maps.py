@@ -3,7 +3,8 @@
 (a) the maze and its rewards, (b) the gamma = 0.99 optimal value and policy, (c) the optimal stationary
 policy of the delayed criterion L_D (``gamma_i = 0.99 - i/1000``, delayed policy iteration started from
 the gamma_0-optimal policy). Values are divided by the criterion's mass ``sum_t Phi_D(t)``, so both
-maps read in reward units. Cells whose policy ends in the deceptive cell are hatched.
+maps read in reward units, on one colour scale. Cells whose policy ends in the deceptive cell are
+hatched.
 
     python -m sb3_delayed.experiments.value_maps --delay 5
 """
@@ -105,6 +106,8 @@ def main(argv: list[str] | None = None) -> None:
         title=f"(a) {MAZE_TITLES[args.maze]}: best +1 (green), deceptive +0.9 (blue), penalty -1 (red)",
     )
     n_moving = env.n_states - 2
+    # one colour scale for both maps: the delayed values are nearly flat at the best reward
+    value_range = (min(geometric["value"].min(), delayed["value"].min()), 1.0)
     for ax, run, label in (
         (axes[1], geometric, r"(b) geometric $\gamma$ = 0.99"),
         (axes[2], delayed, rf"(c) delayed $L_{{{args.delay}}}$, $\gamma_i$ = 0.99 - i/1000"),
@@ -115,6 +118,7 @@ def main(argv: list[str] | None = None) -> None:
             env,
             values=run["value"],
             policy=run["result"].policy,
+            value_range=value_range,
             title=f"{label}: {share:.0%} of the other cells go to the deceptive cell (hatched)",
         )
         for state in np.flatnonzero(run["to_deceptive"]):
