@@ -52,7 +52,9 @@ def find_runs(log_folder: str | Path, algo: str, env_id: str) -> list[Path]:
     algo_folder = Path(log_folder) / algo
     if not algo_folder.is_dir():
         return []
-    runs = [(int(match.group(1)), path) for path in algo_folder.iterdir() if (match := pattern.match(path.name))]
+    runs = [
+        (int(match.group(1)), path) for path in algo_folder.iterdir() if (match := pattern.match(path.name))
+    ]
     return [path for _, path in sorted(runs) if path.is_dir()]
 
 
@@ -91,7 +93,9 @@ def load_run(path: Path, episode_window: int = 10, max_timesteps: int | None = N
     if monitor is not None and len(monitor) > 0:
         train_timesteps, train_returns = ts2xy(monitor, X_TIMESTEPS)
         if len(train_timesteps) >= episode_window > 1:
-            train_timesteps, train_returns = window_func(train_timesteps, train_returns, episode_window, np.mean)
+            train_timesteps, train_returns = window_func(
+                train_timesteps, train_returns, episode_window, np.mean
+            )
     if max_timesteps is not None:
         if eval_timesteps is not None:
             keep = eval_timesteps <= max_timesteps
@@ -147,12 +151,16 @@ def plot_learning_curves(
 
     env_names = [_env_folder_name(env) for env in env_ids] if env_ids else find_envs(log_folder, algos)
     runs = {
-        (env, algo): [load_run(path, episode_window, max_timesteps) for path in find_runs(log_folder, algo, env)]
+        (env, algo): [
+            load_run(path, episode_window, max_timesteps) for path in find_runs(log_folder, algo, env)
+        ]
         for env in env_names
         for algo in algos
     }
     if not any(runs.values()):
-        raise FileNotFoundError(f"no run of {', '.join(algos)} in {log_folder} (for envs: {env_names or 'any'})")
+        raise FileNotFoundError(
+            f"no run of {', '.join(algos)} in {log_folder} (for envs: {env_names or 'any'})"
+        )
     output = Path(output) if output is not None else Path(log_folder) / "learning_curves.png"
     output.parent.mkdir(parents=True, exist_ok=True)
 
@@ -166,12 +174,16 @@ def plot_learning_curves(
             if summary is not None:
                 steps, mean, std_error, n_runs = summary
                 eval_axis.plot(steps, mean, color=colors[algo], label=f"{algo} ({n_runs} runs)", linewidth=2)
-                eval_axis.fill_between(steps, mean - std_error, mean + std_error, color=colors[algo], alpha=0.25)
+                eval_axis.fill_between(
+                    steps, mean - std_error, mean + std_error, color=colors[algo], alpha=0.25
+                )
                 print(f"{env:<28} {algo:<6} {n_runs:>4} {mean[-1]:>24.2f} +/- {std_error[-1]:<8.2f}")
             for index, run in enumerate(runs[env, algo]):
                 if run.train_timesteps is not None:
                     label = algo if index == 0 else None
-                    train_axis.plot(run.train_timesteps, run.train_returns, color=colors[algo], alpha=0.7, label=label)
+                    train_axis.plot(
+                        run.train_timesteps, run.train_returns, color=colors[algo], alpha=0.7, label=label
+                    )
         eval_axis.set_title(f"{env}: evaluation return")
         train_axis.set_title(f"{env}: training episode return (rolling {episode_window})")
         for axis in (eval_axis, train_axis):
@@ -181,8 +193,13 @@ def plot_learning_curves(
             if axis.get_legend_handles_labels()[0]:
                 axis.legend()
             else:
-                axis.text(0.5, 0.5, "no data (evaluations need --eval-freq > 0)", ha="center",
-                          transform=axis.transAxes)
+                axis.text(
+                    0.5,
+                    0.5,
+                    "no data (evaluations need --eval-freq > 0)",
+                    ha="center",
+                    transform=axis.transAxes,
+                )
     figure.tight_layout()
     figure.savefig(output, dpi=120)
     plt.close(figure)
@@ -196,9 +213,15 @@ def plot_main(argv: Sequence[str]) -> Path:
     parser.add_argument("-f", "--log-folder", default="logs", help="rl_zoo3 log folder (train's -f)")
     parser.add_argument("-e", "--env", nargs="+", default=None, help="environments (default: all found)")
     parser.add_argument("-a", "--algos", nargs="+", default=list(DEFAULT_ALGOS), help="algorithms to compare")
-    parser.add_argument("-o", "--output", default=None, help="PNG file (default: <log folder>/learning_curves.png)")
-    parser.add_argument("-max", "--max-timesteps", type=int, default=None, help="cut the curves after N steps")
-    parser.add_argument("-w", "--episode-window", type=int, default=10, help="rolling window of training curves")
+    parser.add_argument(
+        "-o", "--output", default=None, help="PNG file (default: <log folder>/learning_curves.png)"
+    )
+    parser.add_argument(
+        "-max", "--max-timesteps", type=int, default=None, help="cut the curves after N steps"
+    )
+    parser.add_argument(
+        "-w", "--episode-window", type=int, default=10, help="rolling window of training curves"
+    )
     args = parser.parse_args(list(argv))
     return plot_learning_curves(
         args.log_folder, args.env, args.algos, args.output, args.max_timesteps, args.episode_window

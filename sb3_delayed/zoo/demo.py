@@ -1,0 +1,279 @@
+"""``sb3-delayed demo`` (what ``make demo`` runs): a few minutes' tour of the package.
+
+1. GSAC with delay D = 1 trains on Pendulum-v1 for a few thousand steps through the same code path as
+   ``sb3-delayed train`` (rl_zoo3, the shipped ``zoo_hyperparams/gsac.yml``), with a progress bar; the
+   saved model is evaluated against random actions on the same episodes.
+2. The 2000-cell corridor (``sb3_delayed/Corridor-v0``: deceptive 0.9 at cell 0, best 1.0 at the last
+   cell, penalty -1 on cells 990..1010) is solved exactly by delayed policy iteration with the geometric
+   discount (D = 0) and a delayed one (D = 5, all gamma_d equal), from the gamma_0-optimal policy; the
+   success rate is the share of start cells from which the policy ends in the best cell.
+3. Figures go to ``results/demo/``: ``pendulum_gsac.png`` (learning curves), ``corridor.png``
+   (discount weights and per-cell success).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+ENV_ID = "Pendulum-v1"
+CORRIDOR_ID = "sb3_delayed/Corridor-v0"
+
+
+@dataclass
+class CorridorResult:
+    """Delayed policy iteration on the corridor for one delay."""
+
+    delay: int
+    policy: np.ndarray  # (S,) actions, 0 = left, 1 = right
+    success: np.ndarray  # (S,) bool: the policy started there ends in the best cell
+    success_rate: float
+    converged: bool
+    n_iter: int
+
+
+@dataclass
+class DemoResult:
+    """What the demo measured and wrote."""
+
+    mean_return: float
+    std_return: float
+    random_mean_return: float
+    corridor: list[CorridorResult]
+    figures: list[Path]
+    save_path: Path
+    seconds: float
+
+
+def evaluate_pendulum(save_path: Path, n_episodes: int, seed: int) -> tuple[float, float, float]:
+    """Mean and std of the deterministic return of the saved model, and the random-action mean, same seeds."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from sb3_delayed import GSAC
+
+    model = GSAC.load(save_path / f"{ENV_ID}.zip", buffer_size=1, device="cpu")
+    env = make_vec_env(ENV_ID, n_envs=1, seed=seed)
+    mean_return, std_return = evaluate_policy(model, env, n_eval_episodes=n_episodes, deterministic=True)
+
+    class RandomActions:
+        def __init__(self, action_space: gym.spaces.Box):
+            self.action_space = action_space
+
+        def predict(self, observation, state=None, episode_start=None, deterministic=False):
+            return np.stack([self.action_space.sample() for _ in range(len(observation))]), None
+
+    env = make_vec_env(ENV_ID, n_envs=1, seed=seed)
+    env.action_space.seed(seed)
+    random_mean, _ = evaluate_policy(RandomActions(env.action_space), env, n_eval_episodes=n_episodes)
+    return float(mean_return), float(std_return), float(random_mean)
+
+
+def solve_corridor_delays(delays: Sequence[int], gamma: float) -> tuple[list[CorridorResult], object]:
+    """Delayed policy iteration on the registered corridor, once per delay (all discounts ``gamma``)."""
+    from sb3_delayed import DelayedDiscount
+    from sb3_delayed.tabular import DelayedPolicyIteration, success_rate
+
+    corridor = gym.make(CORRIDOR_ID).unwrapped
+    mdp = corridor.to_mdp()
+    results = []
+    for delay in delays:
+        discount = DelayedDiscount([gamma] * (delay + 1))
+        solution = DelayedPolicyIteration(mdp, discount, init="geometric").solve()
+        success = np.asarray(
+            success_rate(mdp, solution.policy, corridor.goal_states, per_state=True), dtype=bool
+        )
+        rate = float(success_rate(mdp, solution.policy, corridor.goal_states))
+        results.append(
+            CorridorResult(delay, solution.policy, success, rate, solution.converged, solution.n_iter)
+        )
+    return results, corridor
+
+
+def plot_pendulum(save_path: Path, output: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    from sb3_delayed.zoo.plotting import load_run
+
+    run = load_run(save_path, episode_window=1)
+    figure, axis = plt.subplots(figsize=(6.5, 4))
+    if run.train_timesteps is not None:
+        axis.plot(run.train_timesteps, run.train_returns, "o-", alpha=0.6, label="training episodes")
+    if run.eval_timesteps is not None:
+        axis.plot(run.eval_timesteps, run.eval_returns, "s-", linewidth=2, label="evaluation (deterministic)")
+    axis.set_xlabel("timesteps")
+    axis.set_ylabel("episode return")
+    axis.set_title("GSAC (D = 1, gamma_0 = gamma_1 = 0.99) on Pendulum-v1")
+    axis.grid(alpha=0.3)
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(output, dpi=120)
+    plt.close(figure)
+    return output
+
+
+def plot_corridor(results: Sequence[CorridorResult], corridor, gamma: float, output: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    from sb3_delayed import DelayedDiscount
+
+    n_states = corridor.n_states
+    figure, (weights_axis, success_axis) = plt.subplots(2, 1, figsize=(9, 6.5))
+    horizon = 4 * n_states
+    steps = np.arange(horizon)
+    for result in results:
+        discount = DelayedDiscount([gamma] * (result.delay + 1))
+        weights = discount.eta(horizon) / discount.mass()  # normalised Phi_D(t)
+        weights_axis.plot(steps, weights, label=f"D = {result.delay}")
+    weights_axis.set_xlabel("t")
+    weights_axis.set_ylabel("Phi_D(t) / sum_t Phi_D(t)")
+    weights_axis.set_title(f"Weight of the reward at step t (all gamma_d = {gamma})")
+    weights_axis.legend()
+    weights_axis.grid(alpha=0.3)
+
+    cells = np.arange(n_states)
+    for index, result in enumerate(results):
+        success_axis.fill_between(
+            cells,
+            index,
+            index + 0.8 * result.success,
+            step="mid",
+            alpha=0.7,
+            label=f"D = {result.delay}: success rate {result.success_rate:.4f}",
+        )
+    if corridor.penalty_cells is not None:
+        first, last = corridor.penalty_cells
+        success_axis.axvspan(first, last, color="red", alpha=0.3, label="penalty -1")
+    success_axis.set_yticks(
+        [index + 0.4 for index in range(len(results))], [f"D = {r.delay}" for r in results]
+    )
+    success_axis.set_xlabel("start cell (cell 0: deceptive 0.9, last cell: best 1.0)")
+    success_axis.set_title("Start cells from which the policy reaches the best cell")
+    success_axis.legend(loc="lower left", fontsize=8)
+    figure.tight_layout()
+    figure.savefig(output, dpi=120)
+    plt.close(figure)
+    return output
+
+
+def run_demo(
+    n_timesteps: int = 4000,
+    seed: int = 0,
+    eval_episodes: int = 10,
+    output_dir: str | Path = "results/demo",
+    log_folder: str | Path = "logs",
+    corridor_delay: int = 5,
+    corridor_gamma: float = 0.999,
+    num_threads: int = 1,
+) -> DemoResult:
+    """
+    Run the demo (see the module docstring).
+
+    :param n_timesteps: GSAC training steps on Pendulum-v1
+    :param seed: seed of training and evaluation
+    :param eval_episodes: episodes of the final evaluation
+    :param output_dir: folder of the figures
+    :param log_folder: rl_zoo3 log folder of the training run (``sb3-delayed enjoy -f`` replays it)
+    :param corridor_delay: the delayed criterion's D on the corridor (compared with D = 0)
+    :param corridor_gamma: the corridor's common discount gamma_0 = .. = gamma_D
+    :param num_threads: torch threads (1 is fastest for these small networks on a few cores)
+    :return: the measured numbers and the written files
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from sb3_delayed.zoo.experiment import train
+
+    if n_timesteps < 1:
+        raise ValueError(f"n_timesteps must be >= 1, got {n_timesteps}")
+    if corridor_delay < 1:
+        raise ValueError(f"corridor_delay must be >= 1 (it is compared with D = 0), got {corridor_delay}")
+    start = time.perf_counter()
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+
+    print(f"[1/3] GSAC (delay 1) on {ENV_ID}: {n_timesteps} steps with sb3-delayed train")
+    eval_freq = max(n_timesteps // 5, 1)
+    manager = train(
+        [
+            "--algo",
+            "gsac",
+            "--env",
+            ENV_ID,
+            "-n",
+            str(n_timesteps),
+            "-f",
+            str(log_folder),
+            "--seed",
+            str(seed),
+            "-P",
+            "--eval-freq",
+            str(eval_freq),
+            "--eval-episodes",
+            "3",
+            "--num-threads",
+            str(num_threads),
+            "--verbose",
+            "0",
+        ]
+    )
+    assert manager is not None
+    save_path = Path(manager.save_path)
+    mean_return, std_return, random_mean = evaluate_pendulum(save_path, eval_episodes, seed=seed + 1)
+    print(
+        f"GSAC mean return over {eval_episodes} episodes: {mean_return:.1f} +/- {std_return:.1f} "
+        f"(random actions on the same episodes: {random_mean:.1f}); model in {save_path}"
+    )
+
+    print(f"[2/3] Corridor ({CORRIDOR_ID}): delayed policy iteration, all gamma_d = {corridor_gamma}")
+    corridor_results, corridor = solve_corridor_delays([0, corridor_delay], corridor_gamma)
+    for result in corridor_results:
+        kind = "geometric" if result.delay == 0 else "delayed"
+        print(
+            f"  D = {result.delay} ({kind}): success rate {result.success_rate:.4f} "
+            f"({int(result.success.sum())} of {corridor.n_states} start cells), "
+            f"{result.n_iter} policy iterations, converged={result.converged}"
+        )
+
+    print(f"[3/3] Figures in {output_dir}")
+    figures = [
+        plot_pendulum(save_path, output_dir / "pendulum_gsac.png"),
+        plot_corridor(corridor_results, corridor, corridor_gamma, output_dir / "corridor.png"),
+    ]
+    for figure in figures:
+        print(f"  {figure}")
+    seconds = time.perf_counter() - start
+    print(f"Demo done in {seconds:.0f} s")
+    return DemoResult(mean_return, std_return, random_mean, corridor_results, figures, save_path, seconds)
+
+
+def demo_main(argv: Sequence[str]) -> DemoResult:
+    """``sb3-delayed demo``: parse ``argv`` and call :func:`run_demo`."""
+    parser = argparse.ArgumentParser(prog="sb3-delayed demo", description=__doc__.split("\n")[0])
+    parser.add_argument(
+        "-n", "--n-timesteps", type=int, default=4000, help="GSAC training steps on Pendulum-v1"
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--eval-episodes", type=int, default=10, help="episodes of the final evaluation")
+    parser.add_argument("-o", "--output-dir", default="results/demo", help="folder of the figures")
+    parser.add_argument("-f", "--log-folder", default="logs", help="rl_zoo3 log folder of the training run")
+    parser.add_argument("--corridor-delay", type=int, default=5, help="D of the delayed corridor criterion")
+    parser.add_argument("--corridor-gamma", type=float, default=0.999, help="common discount on the corridor")
+    parser.add_argument("--num-threads", type=int, default=1, help="torch threads")
+    args = parser.parse_args(list(argv))
+    return run_demo(
+        args.n_timesteps,
+        args.seed,
+        args.eval_episodes,
+        args.output_dir,
+        args.log_folder,
+        args.corridor_delay,
+        args.corridor_gamma,
+        args.num_threads,
+    )

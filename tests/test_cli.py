@@ -1,0 +1,108 @@
+"""The ``sb3-delayed`` command line: train, enjoy and plot on tiny budgets, help and errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("rl_zoo3")
+
+from sb3_delayed import GSAC  # noqa: E402
+from sb3_delayed.cli import main  # noqa: E402
+from sb3_delayed.zoo.hyperparams import hyperparams_dir  # noqa: E402
+
+ENV = "Pendulum-v1"
+STEPS = 300
+# a tiny run: 300 steps, 50 updates of small networks, evaluations at 100, 200 and 300 steps
+TINY = ["-n", str(STEPS), "--eval-freq", "100", "--eval-episodes", "1", "--seed", "0", "--verbose", "0"]
+TINY_PARAMS = ["-params", "learning_starts:250", "policy_kwargs:dict(net_arch=[32])"]
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("logs")
+    for algo in ("gsac", "sac"):
+        assert main(["train", "--algo", algo, "--env", ENV, "-f", str(folder), *TINY, *TINY_PARAMS]) == 0
+    return folder
+
+
+@pytest.mark.parametrize("algo", ["gsac", "sac"])
+def test_train_writes_the_model_and_the_zoo_files(logs, algo):
+    run = logs / algo / f"{ENV}_1"
+    for name in (f"{ENV}.zip", "best_model.zip", "evaluations.npz", "0.monitor.csv"):
+        assert (run / name).is_file(), name
+    for name in ("config.yml", "args.yml", "command.txt"):
+        assert (run / ENV / name).is_file(), name
+    config = dict(yaml.load((run / ENV / "config.yml").read_text(), Loader=yaml.UnsafeLoader))
+    args = dict(yaml.load((run / ENV / "args.yml").read_text(), Loader=yaml.UnsafeLoader))
+    # defaults: the shipped file, our environments imported in workers
+    assert args["conf_file"] == str(hyperparams_dir() / f"{algo}.yml")
+    assert "sb3_delayed" in args["gym_packages"]
+    assert config["learning_rate"] == 1e-3  # the shipped Pendulum entry
+    assert config["learning_starts"] == 250  # the -params override
+    with np.load(run / "evaluations.npz") as evaluations:
+        np.testing.assert_array_equal(evaluations["timesteps"], [100, 200, 300])
+    if algo == "gsac":
+        assert (config["delay"], config["gammas"]) == (1, [0.99, 0.99])
+        model = GSAC.load(run / f"{ENV}.zip", buffer_size=1)
+        assert model.delay == 1 and list(model.gammas) == [0.99, 0.99]
+        assert model.num_timesteps == STEPS
+
+
+@pytest.mark.parametrize("algo", ["gsac", "sac"])
+def test_enjoy_replays_the_trained_agent(logs, algo, capsys):
+    argv = [
+        "enjoy",
+        "--algo",
+        algo,
+        "--env",
+        ENV,
+        "-f",
+        str(logs),
+        "-n",
+        "210",
+        "--no-render",
+        "--deterministic",
+    ]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert f"Loading {logs / algo / f'{ENV}_1' / f'{ENV}.zip'}" in out
+    assert "Episode Length 200" in out and "Mean reward" in out
+
+
+def test_plot_writes_a_png(logs, tmp_path, capsys):
+    output = tmp_path / "curves.png"
+    assert main(["plot", "-f", str(logs), "-e", ENV, "-o", str(output)]) == 0
+    assert output.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    out = capsys.readouterr().out
+    assert "gsac" in out and "sac" in out and "Saved" in out
+
+
+def test_plot_without_runs_fails_clearly(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no run"):
+        main(["plot", "-f", str(tmp_path)])
+
+
+def test_help_and_usage_errors(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert all(f"  {command} " in out for command in ("train", "enjoy", "plot", "demo"))
+    assert main([]) == 2
+    assert main(["fly"]) == 2
+    assert "unknown command 'fly'" in capsys.readouterr().err
+    # the zoo's own parser: gsac is a valid --algo choice, next to the zoo's algorithms
+    assert main(["train", "--help"]) == 0
+    assert "gsac" in capsys.readouterr().out
+    assert main(["train", "--algo", "nope"]) == 2
+
+
+def test_python_dash_m_runs_the_command_line():
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_delayed", "--help"], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0 and "sb3-delayed" in result.stdout
