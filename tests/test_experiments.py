@@ -108,6 +108,15 @@ def test_h_close_reduced(tmp_path):
     }
     for row in rows:
         assert -1.0 <= float(row["average_reward"]) <= 1.0 and -1.0 <= float(row["weighted_return"]) <= 1.0
+    # with the exact tail, the planned value is the true value of the plan: the measured return must match
+    from sb3_delayed.experiments.common import paper_discount
+    from sb3_delayed.tabular import HCloseControl
+
+    discount = paper_discount(5)
+    plan = HCloseControl(GridUMazeEnv().to_mdp(), discount, 10, tail="exact").solve()
+    row = next(row for row in rows if row["tail"] == "exact" and row["horizon"] == "10")
+    expected = plan.value.mean() / discount.eta(4000).sum()
+    assert float(row["weighted_return"]) == pytest.approx(expected, abs=2e-6)
     _, references = read_csv(tmp_path / "h_close_reference.csv")
     assert len(references) == 2 and {row["init"] for row in references} == {"geometric", "random"}
     assert (tmp_path / "h_close.png").stat().st_size > 0
