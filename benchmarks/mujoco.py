@@ -238,38 +238,52 @@ def write_checkpoint(root: Path, model, env_name: str, state: dict[str, Any]) ->
     return final
 
 
-def _make_checkpoint_callback(job: Job, model_env_name: str, history_offset: dict[str, Any]):
-    """After-evaluation hook of the ``EvalCallback``: checkpoint, then publish the history."""
+def _make_callbacks(job: Job, env_name: str, bookkeeping: dict[str, Any]):
+    """
+    ``(after_eval, checkpointer)``: the after-evaluation hook of the ``EvalCallback`` publishes the
+    history and marks a checkpoint as due; ``checkpointer`` writes it at the end of the rollout, once
+    SB3 has stored the step's transition in the replay buffer (during ``on_step`` it is not there yet).
+    """
     from stable_baselines3.common.callbacks import BaseCallback
 
-    class CheckpointAfterEval(BaseCallback):
+    class PublishAfterEval(BaseCallback):
         def _on_step(self) -> bool:
             eval_callback = self.parent
-            wall = history_offset["wall_time_s"] + time.monotonic() - history_offset["start"]
-            history_offset["wall"].append(wall)
+            wall = bookkeeping["wall_offset"] + time.monotonic() - bookkeeping["start"]
+            bookkeeping["wall"].append(wall)
             history = EvalHistory(
                 timesteps=list(eval_callback.evaluations_timesteps),
                 results=[list(map(float, r)) for r in eval_callback.evaluations_results],
                 ep_lengths=[list(map(int, n)) for n in eval_callback.evaluations_length],
-                wall_time_s=list(history_offset["wall"]),
+                wall_time_s=list(bookkeeping["wall"]),
             )
             steps = self.num_timesteps
             if steps % job.checkpoint_freq == 0 or steps >= job.n_timesteps:
-                state = {
-                    "timesteps": steps,
-                    "evaluations": history.to_dict(),
-                    "wall_time_s": wall,
-                    "resumes": history_offset["resumes"],
-                }
-                write_checkpoint(history_offset["ckpt_root"], self.model, model_env_name, state)
-            history.save_csv(history_offset["run_dir"] / "evaluations.csv")
+                bookkeeping["due"] = history
+            history.save_csv(bookkeeping["run_dir"] / "evaluations.csv")
             if job.verbose:
                 print(
                     f"[{job.name}] step {steps}: eval return {np.mean(history.results[-1]):.1f}", flush=True
                 )
             return True
 
-    return CheckpointAfterEval()
+    class CheckpointAtRolloutEnd(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            history = bookkeeping.pop("due", None)
+            if history is None:
+                return
+            state = {
+                "timesteps": int(self.model.num_timesteps),
+                "evaluations": history.to_dict(),
+                "wall_time_s": history.wall_time_s[-1],
+                "resumes": bookkeeping["resumes"],
+            }
+            write_checkpoint(bookkeeping["ckpt_root"], self.model, env_name, state)
+
+    return PublishAfterEval(), CheckpointAtRolloutEnd()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -359,16 +373,17 @@ def run_job(job: Job) -> dict[str, Any]:
 
     n_envs = model.get_env().num_envs
     bookkeeping = {
-        "wall_time_s": wall_offset,
+        "wall_offset": wall_offset,
         "start": time.monotonic(),
         "wall": list(history.wall_time_s),
         "resumes": resumes,
         "ckpt_root": ckpt_dir,
         "run_dir": out_dir,
     }
+    after_eval, checkpointer = _make_callbacks(job, str(experiment.env_name), bookkeeping)
     eval_callback = EvalCallback(
         experiment.create_envs(experiment.n_eval_envs, eval_env=True),
-        callback_after_eval=_make_checkpoint_callback(job, str(experiment.env_name), bookkeeping),
+        callback_after_eval=after_eval,
         n_eval_episodes=job.eval_episodes,
         eval_freq=max(job.eval_freq // n_envs, 1),
         log_path=experiment.save_path,
@@ -384,7 +399,7 @@ def run_job(job: Job) -> dict[str, Any]:
     if remaining > 0:
         model.learn(
             remaining,
-            callback=[*experiment.callbacks, eval_callback],
+            callback=[*experiment.callbacks, eval_callback, checkpointer],
             reset_num_timesteps=False,
             log_interval=None,
         )

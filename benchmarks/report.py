@@ -1,0 +1,387 @@
+"""
+Statistics and figures of the MuJoCo benchmark (``benchmarks/mujoco.py``): SAC against GSAC.
+
+- Per env: mean evaluation return against training steps with a 95% percentile-bootstrap CI over
+  seeds, every curve labelled with its number of seeds and last step (``curves.png``).
+- Aggregate over envs with rliable at each budget (50k, 100k and every multiple of 100k reached):
+  IQM of normalised scores with stratified-bootstrap 95% CIs, and the probability of improvement
+  of each GSAC arm over SAC with its CI (``aggregate.png``).
+- ``summary.csv`` (one row per budget x scope x metric x arm) and ``summary.md`` (the same as tables).
+
+Normalised score: ``(R - R_random) / (R_best - R_random)`` per env, with ``R_random`` the uniform
+random policy's mean return (``random_scores.csv``, measured by the runner) and ``R_best`` the best
+evaluation mean return reached by any run of any arm in that env (so 1 = best seen in this study).
+The probability of improvement does not depend on this choice (it compares runs within an env).
+
+Example::
+
+    python benchmarks/report.py --results-dir results/mujoco
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+if __package__ in (None, ""):  # run as a script: import ``benchmarks`` from the repository root
+    _here = Path(__file__).resolve().parent
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _here]
+    sys.path.insert(0, str(_here.parent))
+
+import numpy as np  # noqa: E402
+
+from benchmarks._common import EvalHistory, atomic_save, atomic_write_text, bootstrap_mean_ci, iter_runs  # noqa: E402
+
+SUMMARY_COLUMNS = ("budget", "scope", "metric", "arm", "n_seeds", "n_envs", "value", "ci_low", "ci_high")
+BASELINE = "sac"
+ARM_COLORS = {"sac": "tab:blue", "gsac_d1": "tab:orange", "gsac_d2": "tab:green"}
+
+Histories = dict[str, dict[str, dict[int, EvalHistory]]]  # env -> arm -> seed -> history
+
+
+def load_histories(results_dir: str | Path) -> Histories:
+    """Every evaluation history under ``results_dir`` (runs without any evaluation are left out)."""
+    histories: Histories = defaultdict(lambda: defaultdict(dict))
+    for env_id, arm, seed, path in iter_runs(results_dir):
+        history = EvalHistory.load_csv(path)
+        if len(history) > 0:
+            histories[env_id][arm][seed] = history
+    return histories
+
+
+def load_random_scores(results_dir: str | Path) -> dict[str, float]:
+    path = Path(results_dir) / "random_scores.csv"
+    if not path.is_file():
+        return {}
+    with open(path, newline="") as handle:
+        return {row["env_id"]: float(row["random_return"]) for row in csv.DictReader(handle)}
+
+
+def score_at(history: EvalHistory, budget: int) -> float | None:
+    """Mean evaluation return at exactly ``budget`` steps, ``None`` if the run has not reached it."""
+    if budget in history.timesteps:
+        return float(np.mean(history.results[history.timesteps.index(budget)]))
+    return None
+
+
+def default_budgets(histories: Histories) -> list[int]:
+    """50k, 100k and every multiple of 100k up to the furthest evaluation."""
+    furthest = max(
+        max(h.timesteps) for arms in histories.values() for runs in arms.values() for h in runs.values()
+    )
+    budgets = [50_000] + list(range(100_000, furthest + 1, 100_000))
+    return [b for b in budgets if b <= furthest]
+
+
+def normalisers(histories: Histories, random_scores: dict[str, float]) -> dict[str, tuple[float, float]]:
+    """Per env ``(R_random, R_best)``; ``R_random`` falls back to the lowest mean return seen."""
+    result = {}
+    for env_id, arms in histories.items():
+        means = np.concatenate([h.mean_returns() for runs in arms.values() for h in runs.values()])
+        low = random_scores.get(env_id, float(means.min()))
+        high = float(means.max())
+        if high <= low:
+            high = low + 1.0  # degenerate (nothing beat random): scores stay finite, all <= 0
+        result[env_id] = (low, high)
+    return result
+
+
+def curve(runs: dict[int, EvalHistory], reps: int) -> dict[str, np.ndarray]:
+    """Mean and bootstrap CI over seeds at every evaluation step reached by at least one seed."""
+    steps = sorted({t for h in runs.values() for t in h.timesteps})
+    rows = []
+    for t in steps:
+        values = [score_at(h, t) for h in runs.values()]
+        values = np.array([v for v in values if v is not None])
+        rows.append((t, *bootstrap_mean_ci(values, n_resamples=reps), len(values)))
+    table = np.array(rows, dtype=np.float64)
+    return {
+        "steps": table[:, 0],
+        "mean": table[:, 1],
+        "low": table[:, 2],
+        "high": table[:, 3],
+        "n": table[:, 4],
+    }
+
+
+def per_env_rows(histories: Histories, budgets: list[int], reps: int) -> list[dict]:
+    rows = []
+    for budget in budgets:
+        for env_id in sorted(histories):
+            for arm in sorted(histories[env_id]):
+                values = [score_at(h, budget) for h in histories[env_id][arm].values()]
+                values = np.array([v for v in values if v is not None])
+                if len(values) == 0:
+                    continue
+                mean, low, high = bootstrap_mean_ci(values, n_resamples=reps)
+                rows.append(
+                    dict(
+                        budget=budget,
+                        scope=env_id,
+                        metric="mean_return",
+                        arm=arm,
+                        n_seeds=len(values),
+                        n_envs=1,
+                        value=mean,
+                        ci_low=low,
+                        ci_high=high,
+                    )
+                )
+    return rows
+
+
+def score_matrix(
+    histories: Histories, arm: str, envs: list[str], budget: int, norm: dict[str, tuple[float, float]]
+) -> np.ndarray:
+    """Normalised scores ``(n_runs, n_envs)`` of ``arm`` at ``budget``: the first ``n_runs`` seeds (sorted)
+    of each env, ``n_runs`` being the smallest number of seeds that reached the budget in these envs."""
+    columns = []
+    for env_id in envs:
+        runs = histories[env_id][arm]
+        values = [score_at(runs[s], budget) for s in sorted(runs)]
+        columns.append([v for v in values if v is not None])
+    n_runs = min(len(c) for c in columns)
+    matrix = np.array([c[:n_runs] for c in columns], dtype=np.float64).T
+    low = np.array([norm[e][0] for e in envs])
+    high = np.array([norm[e][1] for e in envs])
+    return (matrix - low) / (high - low)
+
+
+def stratified_bootstrap_ci(
+    func, *score_matrices: np.ndarray, reps: int = 2000, confidence: float = 0.95, seed: int = 0
+) -> tuple[float, float, float]:
+    """
+    Point estimate ``func(*score_matrices)`` and its stratified percentile-bootstrap CI: the runs of
+    each task (column) of each matrix are resampled with replacement, independently, as rliable's
+    ``StratifiedBootstrap`` / ``StratifiedIndependentBootstrap`` do (rliable 1.2's own bootstrap
+    needs ``arch < 8``, which does not import with pandas 3, so it is rebuilt here on numpy).
+
+    :param func: statistic of ``(n_runs, n_tasks)`` matrices, e.g. ``rliable.metrics.aggregate_iqm``
+    :param score_matrices: one ``(n_runs, n_tasks)`` matrix per argument of ``func``
+    :return: ``(estimate, low, high)``
+    """
+    rng = np.random.default_rng(seed)
+    estimate = float(func(*score_matrices))
+    samples = np.empty(reps)
+    for k in range(reps):
+        resampled = []
+        for matrix in score_matrices:
+            n_runs, n_tasks = matrix.shape
+            rows = rng.integers(0, n_runs, size=(n_runs, n_tasks))
+            resampled.append(np.take_along_axis(matrix, rows, axis=0))
+        samples[k] = func(*resampled)
+    alpha = (1.0 - confidence) / 2.0
+    low, high = np.quantile(samples, [alpha, 1.0 - alpha])
+    return estimate, float(low), float(high)
+
+
+def aggregate_rows(
+    histories: Histories, budgets: list[int], norm: dict[str, tuple[float, float]], reps: int, seed: int = 0
+) -> list[dict]:
+    """rliable IQM per arm and probability of improvement of each GSAC arm over SAC, at each budget."""
+    from rliable import metrics
+
+    rows = []
+    arms = sorted({arm for env_arms in histories.values() for arm in env_arms})
+    for budget in budgets:
+        # envs in which every named arm has at least one run at this budget
+        def envs_with(arm_names: list[str], budget: int = budget) -> list[str]:
+            return sorted(
+                env_id
+                for env_id, env_arms in histories.items()
+                if all(
+                    any(score_at(h, budget) is not None for h in env_arms.get(a, {}).values())
+                    for a in arm_names
+                )
+            )
+
+        for arm in arms:
+            envs = envs_with([arm])
+            if not envs:
+                continue
+            matrix = score_matrix(histories, arm, envs, budget, norm)
+            value, low, high = stratified_bootstrap_ci(metrics.aggregate_iqm, matrix, reps=reps, seed=seed)
+            rows.append(
+                dict(budget=budget, scope="+".join(envs), metric="iqm_normalised", arm=arm,
+                     n_seeds=matrix.shape[0], n_envs=len(envs), value=value, ci_low=low, ci_high=high)
+            )  # fmt: skip
+        for arm in arms:
+            if arm == BASELINE:
+                continue
+            envs = envs_with([arm, BASELINE])
+            if not envs:
+                continue
+            x = score_matrix(histories, arm, envs, budget, norm)
+            y = score_matrix(histories, BASELINE, envs, budget, norm)
+            value, low, high = stratified_bootstrap_ci(
+                metrics.probability_of_improvement, x, y, reps=reps, seed=seed
+            )
+            rows.append(
+                dict(budget=budget, scope="+".join(envs), metric=f"prob_improvement_over_{BASELINE}",
+                     arm=arm, n_seeds=min(x.shape[0], y.shape[0]), n_envs=len(envs), value=value,
+                     ci_low=low, ci_high=high)
+            )  # fmt: skip
+    return rows
+
+
+# ----------------------------------------------------------------------------------------------
+# Output
+# ----------------------------------------------------------------------------------------------
+def _save_figure(fig, path: Path) -> None:
+    atomic_save(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight"))
+
+
+def plot_curves(histories: Histories, path: Path, reps: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    envs = sorted(histories)
+    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8), squeeze=False)
+    for ax, env_id in zip(axes[0], envs, strict=True):
+        for arm in sorted(histories[env_id]):
+            c = curve(histories[env_id][arm], reps)
+            n_min, n_max = int(c["n"].min()), int(c["n"].max())
+            seeds = f"{n_max} seeds" if n_min == n_max else f"{n_min}-{n_max} seeds"
+            label = f"{arm} ({seeds}, to {format_steps(int(c['steps'].max()))} steps)"
+            color = ARM_COLORS.get(arm)
+            ax.plot(c["steps"], c["mean"], label=label, color=color)
+            ax.fill_between(c["steps"], c["low"], c["high"], alpha=0.25, color=color)
+        ax.set_title(env_id)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("evaluation return")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Mean evaluation return (deterministic episodes), 95% bootstrap CI over seeds", fontsize=10)
+    _save_figure(fig, path)
+    plt.close(fig)
+
+
+def plot_aggregate(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_iqm, ax_poi) = plt.subplots(1, 2, figsize=(11, 3.8))
+    budgets = sorted({r["budget"] for r in rows})
+    for ax, metric in ((ax_iqm, "iqm_normalised"), (ax_poi, f"prob_improvement_over_{BASELINE}")):
+        selected = [r for r in rows if r["metric"] == metric]
+        arms = sorted({r["arm"] for r in selected})
+        width = 0.8 / max(len(arms), 1)
+        for k, arm in enumerate(arms):
+            for r in (r for r in selected if r["arm"] == arm):
+                x = budgets.index(r["budget"]) + (k - (len(arms) - 1) / 2) * width
+                err = [[r["value"] - r["ci_low"]], [r["ci_high"] - r["value"]]]
+                ax.errorbar(
+                    x,
+                    r["value"],
+                    yerr=err,
+                    fmt="o",
+                    capsize=4,
+                    color=ARM_COLORS.get(arm),
+                    label=arm
+                    if r["budget"] == min(s["budget"] for s in selected if s["arm"] == arm)
+                    else None,
+                )
+                ax.annotate(
+                    f"{r['n_seeds']}s/{r['n_envs']}e",
+                    (x, r["ci_high"]),
+                    fontsize=7,
+                    ha="center",
+                    xytext=(0, 3),
+                    textcoords="offset points",
+                )
+        ax.set_xticks(range(len(budgets)), [format_steps(b) for b in budgets])
+        ax.set_xlabel("budget (environment steps); labels: seeds per env / envs")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    ax_iqm.set_ylabel("IQM of normalised score")
+    ax_poi.set_ylabel(f"P(arm > {BASELINE})")
+    ax_poi.axhline(0.5, color="gray", linestyle="--", linewidth=1)
+    ax_poi.set_ylim(0, 1)
+    fig.suptitle("rliable aggregates over envs, 95% stratified-bootstrap CI", fontsize=10)
+    _save_figure(fig, path)
+    plt.close(fig)
+
+
+def write_summary(rows: list[dict], path: Path) -> None:
+    lines = [",".join(SUMMARY_COLUMNS)]
+    for row in rows:
+        lines.append(
+            ",".join(f"{row[c]:.6g}" if isinstance(row[c], float) else str(row[c]) for c in SUMMARY_COLUMNS)
+        )
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def format_steps(steps: int) -> str:
+    """``50000 -> '50k'``, ``1500 -> '1500'``."""
+    return f"{steps // 1000}k" if steps % 1000 == 0 and steps >= 1000 else str(steps)
+
+
+def summary_markdown(rows: list[dict]) -> str:
+    """The summary as one markdown table: a row per budget x scope x metric, a column per arm."""
+    arms = sorted({r["arm"] for r in rows}, key=lambda a: (a != BASELINE, a))
+    cells: dict[tuple, dict[str, str]] = defaultdict(dict)
+    for r in rows:
+        cells[(r["budget"], r["metric"] != "mean_return", r["scope"], r["metric"])][r["arm"]] = (
+            f"{r['value']:.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}] (n={r['n_seeds']})"
+        )
+    lines = ["| steps | scope | metric | " + " | ".join(arms) + " |", "|---" * (3 + len(arms)) + "|"]
+    for (budget, _, scope, metric), by_arm in sorted(cells.items()):
+        row = [format_steps(budget), scope, metric] + [by_arm.get(arm, "") for arm in arms]
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def make_report(results_dir: str | Path, budgets: list[int] | None = None, reps: int = 2000) -> list[dict]:
+    """
+    Compute every statistic and write ``curves.png``, ``aggregate.png``, ``summary.csv`` and
+    ``summary.md`` into ``results_dir``.
+
+    :param results_dir: the runner's results folder
+    :param budgets: budgets (steps) of the summary; default 50k, 100k and every multiple of 100k reached
+    :param reps: bootstrap resamples
+    :return: the summary rows
+    """
+    results_dir = Path(results_dir)
+    histories = load_histories(results_dir)
+    if not histories:
+        raise ValueError(
+            f"results_dir {results_dir} holds no evaluation history (runs/*/*/seed_*/evaluations.csv)"
+        )
+    budgets = sorted(budgets) if budgets else default_budgets(histories)
+    norm = normalisers(histories, load_random_scores(results_dir))
+    rows = per_env_rows(histories, budgets, reps) + aggregate_rows(histories, budgets, norm, reps)
+    plot_curves(histories, results_dir / "curves.png", reps)
+    if any(r["metric"] != "mean_return" for r in rows):
+        plot_aggregate([r for r in rows if r["metric"] != "mean_return"], results_dir / "aggregate.png")
+    write_summary(rows, results_dir / "summary.csv")
+    atomic_write_text(results_dir / "summary.md", summary_markdown(rows))
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--results-dir", default=str(Path(__file__).resolve().parent.parent / "results" / "mujoco")
+    )
+    parser.add_argument("--budgets", nargs="*", type=int, default=None, help="default: 50k, 100k, 200k, ...")
+    parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
+    args = parser.parse_args(argv)
+    start = time.monotonic()
+    rows = make_report(args.results_dir, args.budgets, args.reps)
+    command = "python benchmarks/report.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    atomic_write_text(Path(args.results_dir) / "COMMAND_report.txt", command + "\n")
+    print(summary_markdown(rows))
+    print(f"wall time: {time.monotonic() - start:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,310 @@
+"""MuJoCo benchmark runner and report (benchmarks/mujoco.py, benchmarks/report.py) on tiny budgets.
+
+The runner is exercised on Pendulum-v1 with tiny networks through exactly the code a MuJoCo run
+takes (rl-zoo experiment manager, EvalCallback, checkpoints); the report on synthetic histories whose
+statistics are recomputed here independently.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+if str(REPO_ROOT) not in sys.path:
+    sys.path.insert(0, str(REPO_ROOT))
+
+from benchmarks import _common, report  # noqa: E402
+from benchmarks import mujoco as runner  # noqa: E402
+
+TINY = """
+Pendulum-v1:
+  n_timesteps: 2000
+  policy: MlpPolicy
+  learning_starts: 100
+  batch_size: 32
+  buffer_size: 5000
+  policy_kwargs: "dict(net_arch=[16])"
+"""
+
+
+@pytest.fixture()
+def tiny_hyperparams(tmp_path: Path) -> Path:
+    folder = tmp_path / "hyperparams"
+    folder.mkdir()
+    (folder / "sac.yml").write_text(TINY)
+    (folder / "gsac.yml").write_text(TINY + "  delay: 1\n  gammas: [0.99, 0.99]\n")
+    return folder
+
+
+def _argv(results: Path, hyperparams: Path, arm: str, steps: int, ckpt: int = 200) -> list[str]:
+    return [
+        "--envs", "Pendulum-v1", "--arms", arm, "--seeds", "0", "--steps", str(steps),
+        "--eval-freq", "200", "--eval-episodes", "2", "--checkpoint-freq", str(ckpt),
+        "--results-dir", str(results), "--hyperparams-dir", str(hyperparams), "--no-random-scores",
+        "--verbose", "0",
+    ]  # fmt: skip
+
+
+# ----------------------------------------------------------------------------------------------
+# Atomic files and checkpoints
+# ----------------------------------------------------------------------------------------------
+def test_atomic_write_keeps_previous_file_on_crash(tmp_path: Path):
+    target = tmp_path / "evaluations.csv"
+    _common.atomic_write_text(target, "old\n")
+
+    def crash(tmp: str) -> None:
+        with open(tmp, "w") as handle:
+            handle.write("half")
+        raise RuntimeError("killed mid-write")
+
+    with pytest.raises(RuntimeError):
+        _common.atomic_save(target, crash)
+    assert target.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["evaluations.csv"]  # no temporary left
+
+
+@pytest.mark.parametrize("n_added", [37, 73])  # partly filled, wrapped around
+def test_replay_buffer_checkpoint_round_trip(tmp_path: Path, n_added: int):
+    from gymnasium import spaces
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    obs_space = spaces.Box(-1, 1, (3,), np.float32)
+    act_space = spaces.Box(-1, 1, (2,), np.float32)
+    rng = np.random.default_rng(0)
+    buffer = ReplayBuffer(50, obs_space, act_space, device="cpu")
+    for _ in range(n_added):
+        obs, next_obs, action = rng.normal(size=(1, 3)), rng.normal(size=(1, 3)), rng.normal(size=(1, 2))
+        done = np.array([rng.random() < 0.1])
+        buffer.add(obs, next_obs, action, rng.normal(size=1), done, [{"TimeLimit.truncated": False}])
+    _common.save_replay_buffer(buffer, tmp_path / "buffer.npz")
+    restored = ReplayBuffer(50, obs_space, act_space, device="cpu")
+    _common.load_replay_buffer(restored, tmp_path / "buffer.npz")
+    n_filled = min(n_added, 50)
+    assert (restored.pos, restored.full) == (buffer.pos, buffer.full)
+    last = (buffer.pos - 1) % 50
+    for name in ("observations", "next_observations", "actions", "rewards"):
+        np.testing.assert_array_equal(getattr(restored, name)[:n_filled], getattr(buffer, name)[:n_filled])
+    keep = np.arange(n_filled) != last
+    np.testing.assert_array_equal(restored.dones[:n_filled][keep], buffer.dones[:n_filled][keep])
+    # the interrupted episode ends as a time-limit truncation: no target crosses into the next episode,
+    # the one-step target still bootstraps (done * (1 - timeout) = 0)
+    assert restored.dones[last, 0] == 1 and restored.timeouts[last, 0] == 1
+    # only the filled rows are written
+    with np.load(tmp_path / "buffer.npz") as data:
+        assert data["array:observations"].shape[0] == n_filled
+
+
+def test_incomplete_checkpoint_and_status_files_are_never_taken_as_done(tmp_path: Path):
+    root = tmp_path / "ckpts"
+    (root / "ckpt_0000000400").mkdir(parents=True)  # killed before state.json was written
+    (root / "ckpt_0000000400" / "model.zip").write_bytes(b"")
+    (root / ".tmp_ckpt_0000000600_1").mkdir()  # killed before the rename
+    (root / ".tmp_ckpt_0000000600_1" / "state.json").write_text('{"timesteps": 600}')
+    (root / "ckpt_0000000200").mkdir()
+    (root / "ckpt_0000000200" / "model.zip").write_bytes(b"")
+    _common.atomic_write_json(root / "ckpt_0000000200" / "state.json", {"timesteps": 200})
+    path, state = runner.latest_checkpoint(root)
+    assert path.name == "ckpt_0000000200" and state["timesteps"] == 200
+
+    job = runner.Job("Pendulum-v1", "sac", 0, 1000, str(tmp_path), str(tmp_path))
+    assert runner.job_status(job) == "new"
+    info = _common.run_dir(tmp_path, "Pendulum-v1", "sac", 0) / "run.json"
+    info.parent.mkdir(parents=True)
+    info.write_text('{"timesteps": 10')  # half-written by a writer that was not atomic
+    assert runner.job_status(job) == "new"
+    _common.atomic_write_json(info, {"timesteps": 600})
+    assert runner.job_status(job) == "partial"
+    _common.atomic_write_json(info, {"timesteps": 1000})
+    assert runner.job_status(job) == "done"
+
+
+def test_job_validation_names_the_bad_argument(tmp_path: Path):
+    with pytest.raises(ValueError, match="arm"):
+        runner.Job("Pendulum-v1", "td3", 0, 1000, str(tmp_path), str(tmp_path)).validate()
+    with pytest.raises(ValueError, match="checkpoint_freq"):
+        runner.Job("Pendulum-v1", "sac", 0, 1000, "", "", eval_freq=200, checkpoint_freq=300).validate()
+    with pytest.raises(ValueError, match="n_timesteps"):
+        runner.Job("Pendulum-v1", "sac", 0, 1100, "", "", eval_freq=200, checkpoint_freq=200).validate()
+
+
+def test_shipped_settings_differ_only_by_the_delay():
+    for conf in ("paper", "default"):
+        folder = runner.default_hyperparams_dir(conf)
+        for env_id in _common.ALL_MUJOCO_ENVS:
+            base = dict(env_id=env_id, seed=0, n_timesteps=5000, results_dir="", hyperparams_dir=str(folder))
+            algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm="sac", **base))
+            assert (algo, overrides, differences) == ("sac", {}, {})
+            for arm, delay in (("gsac_d1", 1), ("gsac_d2", 2)):
+                algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm=arm, **base))
+                assert algo == "gsac" and differences == {}, (conf, env_id, differences)
+                assert overrides["delay"] == delay
+                assert len(overrides.get("gammas", [0.99] * (delay + 1))) == delay + 1
+
+
+# ----------------------------------------------------------------------------------------------
+# Kill, resume, skip
+# ----------------------------------------------------------------------------------------------
+def test_killed_run_resumes_without_gap_or_duplicate(tmp_path: Path, tiny_hyperparams: Path):
+    results = tmp_path / "results"
+    argv = _argv(results, tiny_hyperparams, "gsac_d2", steps=1000)
+    ckpt_root = _common.checkpoint_root(results, "Pendulum-v1", "gsac_d2", 0)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    process = subprocess.Popen(
+        [sys.executable, str(REPO_ROOT / "benchmarks" / "mujoco.py"), *argv],
+        cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not ckpt_root.is_dir() or runner.latest_checkpoint(ckpt_root) is None:
+        assert process.poll() is None, process.stderr.read().decode()[-2000:]
+        assert time.monotonic() < deadline, "no checkpoint within 120 s"
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    process.stderr.close()
+    _, state = runner.latest_checkpoint(ckpt_root)
+    killed_at = state["timesteps"]
+    assert killed_at < 1000, "the run finished before it could be killed"
+    run_dir = _common.run_dir(results, "Pendulum-v1", "gsac_d2", 0)
+    assert json.loads((run_dir / "run.json").read_text())["status"] == "running"
+    assert runner.job_status(runner.make_jobs(runner.make_parser().parse_args(argv), 1000)[0]) == "partial"
+    before = _common.EvalHistory.from_dict(state["evaluations"])
+    assert before.timesteps == list(range(200, killed_at + 1, 200))
+
+    assert runner.main(argv) == 0  # resume, in this process
+
+    after = _common.EvalHistory.load_csv(run_dir / "evaluations.csv")
+    assert after.timesteps == list(range(200, 1001, 200))  # no gap, no duplicate
+    assert all(len(r) == 2 for r in after.results)
+    n_before = len(before)
+    np.testing.assert_allclose(after.results[:n_before], before.results, rtol=1e-5)  # history kept
+    assert np.all(np.diff(after.wall_time_s) > 0)
+    info = json.loads((run_dir / "run.json").read_text())
+    assert (info["status"], info["timesteps"], info["resumes"]) == ("done", 1000, 1)
+    assert info["hyperparams"]["delay"] == 2 and info["hyperparams"]["gammas"] == [0.99] * 3
+    ckpt, final_state = runner.latest_checkpoint(ckpt_root)
+    assert final_state["timesteps"] == 1000
+    with np.load(ckpt / "replay_buffer.npz") as data:  # the buffer was restored, not refilled from empty
+        assert int(data["pos"]) == 1000
+    from sb3_delayed import GSAC
+
+    model = GSAC.load(ckpt / "model.zip", device="cpu", buffer_size=1)
+    assert model.num_timesteps == 1000 and model.delay == 2
+
+    # a finished run is skipped: nothing is rewritten
+    stamp = (run_dir / "evaluations.csv").stat().st_mtime_ns
+    assert runner.run_job(runner.make_jobs(runner.make_parser().parse_args(argv), 1000)[0])["skipped"]
+    assert (run_dir / "evaluations.csv").stat().st_mtime_ns == stamp
+
+
+# ----------------------------------------------------------------------------------------------
+# Ray launcher
+# ----------------------------------------------------------------------------------------------
+def test_ray_launcher_on_a_local_instance(tmp_path: Path, tiny_hyperparams: Path):
+    ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'sb3-delayed[ray]')")
+    results = tmp_path / "results"
+    argv = [*_argv(results, tiny_hyperparams, "sac", steps=400), "--launcher", "ray"]
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        assert runner.main(argv) == 0
+    finally:
+        ray.shutdown()
+    run_dir = _common.run_dir(results, "Pendulum-v1", "sac", 0)
+    history = _common.EvalHistory.load_csv(run_dir / "evaluations.csv")
+    assert history.timesteps == [200, 400] and all(len(r) == 2 for r in history.results)
+    assert json.loads((run_dir / "run.json").read_text())["status"] == "done"
+
+
+# ----------------------------------------------------------------------------------------------
+# Report on synthetic evaluation histories
+# ----------------------------------------------------------------------------------------------
+def _synthetic_results(folder: Path) -> dict:
+    """Histories with known returns: env A seeds 0-3, env B seeds 0-2 (and one seed stopping early)."""
+    rng = np.random.default_rng(1)
+    truth: dict = {}
+    for env_id, n_seeds, scale in (("EnvA-v0", 4, 100.0), ("EnvB-v0", 3, 10.0)):
+        for arm, shift in (("sac", 0.0), ("gsac_d1", 0.5)):
+            for seed in range(n_seeds):
+                steps = [5_000 * k for k in range(1, 21)]
+                if env_id == "EnvB-v0" and seed == 2:
+                    steps = steps[:12]  # a run that only reached 60k
+                history = _common.EvalHistory()
+                for t in steps:
+                    returns = list(scale * (t / 1e5 + shift + rng.normal(0, 0.3, size=3)))
+                    history.timesteps.append(t)
+                    history.results.append(returns)
+                    history.ep_lengths.append([1000] * 3)
+                    history.wall_time_s.append(t / 50.0)
+                    truth[(env_id, arm, seed, t)] = float(np.mean(returns))
+                history.save_csv(_common.run_dir(folder, env_id, arm, seed) / "evaluations.csv")
+    _common.atomic_write_text(folder / "random_scores.csv", "env_id,random_return,episodes\nEnvA-v0,-50,10\n")
+    return truth
+
+
+def test_report_statistics_match_an_independent_computation(tmp_path: Path):
+    truth = _synthetic_results(tmp_path)
+    rows = report.make_report(tmp_path, reps=300)
+    assert {r["budget"] for r in rows} == {50_000, 100_000}
+    for name in ("curves.png", "aggregate.png", "summary.csv", "summary.md"):
+        assert (tmp_path / name).stat().st_size > 0
+
+    def row(budget, scope, metric, arm):
+        (match,) = [
+            r
+            for r in rows
+            if (r["budget"], r["scope"], r["metric"], r["arm"]) == (budget, scope, metric, arm)
+        ]
+        return match
+
+    # per env: mean over the seeds that reached the budget, CI around it
+    r = row(100_000, "EnvB-v0", "mean_return", "gsac_d1")
+    expected = np.mean([truth[("EnvB-v0", "gsac_d1", s, 100_000)] for s in range(2)])
+    assert r["n_seeds"] == 2 and r["value"] == pytest.approx(expected)
+    assert r["ci_low"] <= r["value"] <= r["ci_high"]
+    assert row(50_000, "EnvB-v0", "mean_return", "sac")["n_seeds"] == 3
+
+    # normalisation: random score -> 0 (EnvA from the file, EnvB the lowest mean seen), best mean seen -> 1
+    def normalised(env_id, arm, seed, t):
+        means = [v for (e, *_), v in truth.items() if e == env_id]
+        low = -50.0 if env_id == "EnvA-v0" else min(means)
+        return (truth[(env_id, arm, seed, t)] - low) / (max(means) - low)
+
+    for budget, n_runs in ((50_000, 3), (100_000, 2)):  # common number of runs across the two envs
+        scores = {
+            arm: np.array(
+                [[normalised(e, arm, s, budget) for e in ("EnvA-v0", "EnvB-v0")] for s in range(n_runs)]
+            )
+            for arm in ("sac", "gsac_d1")
+        }
+        iqm = row(budget, "EnvA-v0+EnvB-v0", "iqm_normalised", "gsac_d1")
+        assert iqm["n_seeds"] == n_runs
+        assert iqm["value"] == pytest.approx(stats.trim_mean(scores["gsac_d1"].ravel(), 0.25))
+        assert iqm["ci_low"] <= iqm["value"] <= iqm["ci_high"]
+        # probability of improvement: P(X > Y) + P(X = Y) / 2 over run pairs, averaged over envs
+        x, y = scores["gsac_d1"], scores["sac"]
+        pairs = [
+            np.mean((x[:, m, None] > y[None, :, m]) + 0.5 * (x[:, m, None] == y[None, :, m]))
+            for m in range(2)
+        ]
+        poi = row(budget, "EnvA-v0+EnvB-v0", "prob_improvement_over_sac", "gsac_d1")
+        assert poi["value"] == pytest.approx(np.mean(pairs))
+        assert 0.0 <= poi["ci_low"] <= poi["value"] <= poi["ci_high"] <= 1.0
+
+
+def test_stratified_bootstrap_resamples_runs_within_tasks():
+    # runs identical within each task: every resample gives the same statistic, the CI collapses
+    constant = np.tile(np.array([[1.0, 5.0, 9.0]]), (4, 1))
+    assert report.stratified_bootstrap_ci(np.mean, constant, reps=200) == (5.0, 5.0, 5.0)
+    # one task of spread runs: the CI of the mean is the ordinary bootstrap's, inside [min, max]
+    spread = np.arange(10.0)[:, None]
+    value, low, high = report.stratified_bootstrap_ci(np.mean, spread, reps=2000)
+    assert value == 4.5 and 2.0 < low < 4.5 < high < 7.0
