@@ -79,10 +79,14 @@ def output_parser(description: str) -> argparse.ArgumentParser:
 
 
 class Recorder:
-    """Times an experiment and writes ``<name>_command.txt`` with the exact command and its wall time."""
+    """Times an experiment and writes ``<stem>_command.txt`` with the exact command and its wall time.
 
-    def __init__(self, name: str, out: Path, argv: list[str] | None = None):
+    :param name: the experiment module's name; :param stem: the output files' stem (default ``name``).
+    """
+
+    def __init__(self, name: str, out: Path, argv: list[str] | None = None, stem: str | None = None):
         self.name = name
+        self.stem = stem or name
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         args = sys.argv[1:] if argv is None else list(argv)
@@ -94,6 +98,6 @@ class Recorder:
         text = f"{self.command}\n# wall time: {wall:.1f} s\n"
         if notes:
             text += "".join(f"# {line}\n" for line in notes.strip().splitlines())
-        (self.out / f"{self.name}_command.txt").write_text(text)
+        (self.out / f"{self.stem}_command.txt").write_text(text)
         print(f"{self.name}: wall time {wall:.1f} s, outputs in {self.out}")
         return wall

@@ -50,13 +50,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--delay", type=int, default=5, help="delay D of the delayed criterion (default 5)")
     parser.add_argument("--maze", default="umaze", help="umaze (default), tmaze or randommaze")
     args = parser.parse_args(argv)
-    recorder = Recorder("value_maps", args.out, argv)
+    # U-maze (the paper's figure): value_maps.*; other mazes: value_maps_<maze>.*
+    stem = "value_maps" if args.maze == "umaze" else f"value_maps_{args.maze}"
+    recorder = Recorder("value_maps", args.out, argv, stem=stem)
 
     geometric = solve_maze(args.maze, DelayedDiscount([0.99]))
     delayed = solve_maze(args.maze, paper_discount(args.delay))
     env = geometric["env"]
 
-    with open(args.out / "value_maps.csv", "w", newline="") as handle:
+    with open(args.out / f"{stem}.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(
             [
@@ -130,7 +132,7 @@ def main(argv: list[str] | None = None) -> None:
             )
         figure.colorbar(image, ax=ax, fraction=0.025, pad=0.01, label="value / mass")
     figure.tight_layout()
-    figure.savefig(args.out / "value_maps.png", dpi=130)
+    figure.savefig(args.out / f"{stem}.png", dpi=130)
     plt.close(figure)
     notes = "\n".join(
         f"{name}: converged={run['result'].converged} n_iter={run['result'].n_iter} "
