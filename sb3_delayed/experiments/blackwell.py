@@ -7,9 +7,12 @@ whose policy ends in the best cell. The deceptive cell itself is absorbing, so t
 success is ``1 - 1/n_states``: that is "full success" (written 1 in the figure). Cells run in
 parallel processes (``--workers``).
 
-Action values are compared with ``--rtol 0`` by default: the exact solves separate even the values
-``gamma^1000`` of far cells at gamma = 0.9, which a tie tolerance measured against the criterion's
-whole value scale would merge into ties (leaving those cells on their random actions).
+Ties: the solver keeps the current action unless another beats it by more than ``rtol`` relative to
+the values, with a floor of ``1e-3`` of the criterion's value scale (policy iteration needs such a
+floor: the value 0 of a random policy's left-right loops is computed with rounding noise, and
+``--rtol 0`` lets that noise flip actions for thousands of steps). At gamma = 0.9 the true
+differences ``~gamma^k`` of cells more than a few hundred steps from both rewards fall under that
+floor, so those cells keep their random first action: the bottom row reads below the exact 0.5.
 
     python -m sb3_delayed.experiments.blackwell --delays 0-14 --exponents 1-14 --runs 10
 """
@@ -46,7 +49,7 @@ def _init_worker(n_states: int) -> None:
 
 
 def solve_cell(
-    delay: int, exponent: int, runs: int, max_iter: int | None = None, rtol: float = 0.0
+    delay: int, exponent: int, runs: int, max_iter: int | None = None, rtol: float | None = None
 ) -> list[dict]:
     """The ``runs`` random-start solves (seeds 0..runs-1) of one (D, gamma = 1 - 10^-exponent) cell."""
     from sb3_delayed.tabular import DelayedPolicyIteration, success_rate
@@ -57,7 +60,10 @@ def solve_cell(
     rows = []
     for run in range(runs):
         start = time.perf_counter()
-        solver = DelayedPolicyIteration(mdp, discount, init="random", seed=run, max_iter=max_iter, rtol=rtol)
+        tolerance = {} if rtol is None else {"rtol": rtol}  # None: the solver's default
+        solver = DelayedPolicyIteration(
+            mdp, discount, init="random", seed=run, max_iter=max_iter, **tolerance
+        )
         result = solver.solve()
         seconds = time.perf_counter() - start
         rows.append(
@@ -81,7 +87,7 @@ def run_blackwell(
     workers: int,
     n_states: int = 2000,
     max_iter: int | None = None,
-    rtol: float = 0.0,
+    rtol: float | None = None,
 ) -> list[dict]:
     """All cells of the study, ``workers`` processes in parallel (1: in this process)."""
     cells = [(delay, exponent) for exponent in exponents for delay in delays]
@@ -178,7 +184,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--n-states", type=int, default=2000, help="corridor length (default 2000)")
     parser.add_argument("--max-iter", type=int, default=None, help="iteration cap of policy iteration")
     parser.add_argument(
-        "--rtol", type=float, default=0.0, help="relative tie tolerance of the greedy step (0)"
+        "--rtol", type=float, default=None, help="tie tolerance of the greedy step (solver default)"
     )
     args = parser.parse_args(argv)
     recorder = Recorder("blackwell", args.out, argv)
