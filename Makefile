@@ -23,7 +23,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check sb3_delayed tests examples benchmarks
 
 test: $(STAMP) lint
-	$(PY) -m pytest -q -x --timeout=900 tests
+	$(PY) -m pytest -q --timeout=900 --durations=15 tests
 
 clean:
 	rm -rf $(VENV) build *.egg-info
