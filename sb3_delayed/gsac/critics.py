@@ -11,7 +11,7 @@ import math
 
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.policies import BaseModel
+from stable_baselines3.common.policies import BaseModel, ContinuousCritic
 from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
@@ -132,6 +132,9 @@ class VectorizedCritic(BaseModel):
             for n_in, n_out in zip(sizes[:-1], sizes[1:], strict=True)
         )
         self.activation = activation_fn()
+        if isinstance(self.activation, nn.ReLU):
+            # the layer outputs are fresh tensors that no backward needs: rectify them in place
+            self.activation.inplace = True
 
     def _q_input(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
         # Learn the features extractor using the policy loss only
@@ -195,3 +198,28 @@ class VectorizedCritic(BaseModel):
             return [(param, (members,)) for layer in self.layers for param in (layer.weight, layer.bias)]
         last, column = self.layers[-1], (Ellipsis, slice(level, level + 1))
         return [(last.weight, column), (last.bias, column)]
+
+    @th.no_grad()
+    def load_continuous_critic(self, critic: ContinuousCritic, level: int = 0) -> None:
+        """Copy the twin Q-networks of an SB3 ``ContinuousCritic`` (e.g. a trained SAC's) into ``level``.
+
+        Only for the separate layout, or the shared layout with a single level; the features
+        extractor is copied as well.
+
+        :param critic: SB3 critic with ``n_critics`` MLPs of this critic's architecture
+        :param level: the level whose networks receive the weights
+        """
+        if self.critic_layout == "shared" and self.n_levels > 1:
+            raise ValueError("load_continuous_critic needs critic_layout='separate' (or a single level)")
+        if critic.n_critics != self.n_critics:
+            raise ValueError(f"critic has {critic.n_critics} Q-networks, this one {self.n_critics} per level")
+        self.features_extractor.load_state_dict(critic.features_extractor.state_dict())
+        for head, q_net in enumerate(critic.q_networks):
+            linears = [module for module in q_net if isinstance(module, nn.Linear)]
+            if len(linears) != len(self.layers):
+                raise ValueError(f"critic has {len(linears)} linear layers, this critic {len(self.layers)}")
+            member = self.member_indices([level])[head] if self.critic_layout == "separate" else head
+            for layer, linear in zip(self.layers, linears, strict=True):
+                # nn.Linear computes x @ weight.T + bias
+                layer.weight[member].copy_(linear.weight.T)
+                layer.bias[member, 0].copy_(linear.bias)

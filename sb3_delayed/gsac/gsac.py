@@ -95,8 +95,9 @@ class GSAC(SAC):
         ``delayed_update_ratio`` updates of level d (the paper uses 1).
     :param critic_layout: ``"separate"``: one network per level and twin (the paper);
         ``"shared"``: one trunk per twin with D+1 output heads (cheaper).
-    :param normalize_levels: Train the rescaled values ``q_d = Q_d * prod_{i<=d} (1 - gamma_i)``, which
-        keeps every level at reward scale (SPEC section 3, "Scale"); targets and the actor use ``Q_d``.
+    :param normalize_levels: Train the rescaled values ``q_d = Q_d * prod_{1<=i<=d} (1 - gamma_i)``, which
+        keeps every level at the scale of level 0 (SAC's critic, ``r / (1 - gamma_0)``) instead of growing
+        ``1 / (1 - gamma_d)`` times per level; targets and the actor use the values ``Q_d`` themselves.
     :param n_steps: Window length of the exact delayed n-step targets (``DelayedNStepReplayBuffer``);
         not supported with dict observations.
 
@@ -214,10 +215,12 @@ class GSAC(SAC):
                 "replay_buffer_class=NStepReplayBuffer discounts with one gamma; GSAC needs the per-level "
                 "quantities of DelayedNStepReplayBuffer (set n_steps instead)"
             )
-        for key, value in (("n_levels", n_levels), ("critic_layout", self.critic_layout)):
+        level_kwargs = {"n_levels": n_levels, "critic_layout": self.critic_layout}
+        for key, value in level_kwargs.items():
             if self.policy_kwargs.get(key, value) != value:
                 raise ValueError(f"policy_kwargs[{key!r}] is set by GSAC; got {self.policy_kwargs[key]!r}")
-            self.policy_kwargs[key] = value
+        # a copy: the caller's dict may be reused for another model
+        self.policy_kwargs = {**self.policy_kwargs, **level_kwargs}
 
         with warnings.catch_warnings():
             if delayed_buffer:
@@ -228,8 +231,10 @@ class GSAC(SAC):
         self.discount = DelayedDiscount(self.gammas, self.delay_weights)
         as_tensor = lambda array: th.as_tensor(np.asarray(array), dtype=th.float32, device=self.device)  # noqa: E731
         self._gamma_matrix = as_tensor(self.discount.gamma_matrix)
-        # normalised levels train q_d = Q_d * prod_{i<=d} (1 - gamma_i)
-        scales = np.cumprod(1.0 - np.asarray(self.gammas)) if self.normalize_levels else np.ones(n_levels)
+        # normalised levels train q_d = Q_d * prod_{1<=i<=d} (1 - gamma_i): every level at the scale of
+        # level 0, which is SAC's critic unchanged (so delay 0 is SAC whatever the option)
+        scales = np.cumprod(1.0 - np.asarray(self.gammas)) / (1.0 - self.gammas[0])
+        scales = scales if self.normalize_levels else np.ones(n_levels)
         self._level_scales = as_tensor(scales)
         self._delay_weights = as_tensor(self.delay_weights)
         self._actor_levels = [level for level, weight in enumerate(self.delay_weights) if weight != 0.0]
@@ -242,6 +247,18 @@ class GSAC(SAC):
         # one step: sum_{t<1} Phi_d(t) r_t = r for every level, Gamma^1 = Gamma
         n_levels = self.delay + 1
         return replay_data.rewards.expand(-1, n_levels), self._gamma_matrix.unsqueeze(0)
+
+    def _critic_targets(self, replay_data: Any, ent_coef: th.Tensor) -> th.Tensor:
+        """Soft targets of every level for a replay batch, ``(B, D+1)``, in reward units (``Q_d``)."""
+        level_rewards, bootstrap_weights = self._level_terms(replay_data)
+        next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
+        # V_i(s') = min_j Qbar_{i,j}(s', a') - alpha * log pi(a'|s'),  (D+1, B)
+        next_q_values = self.critic_target(replay_data.next_observations, next_actions)
+        next_min_q = next_q_values.min(dim=1).values / self._level_scales[:, None]
+        next_values = next_min_q - ent_coef * next_log_prob.reshape(1, -1)
+        # target_d = R_d + (1 - terminated) * sum_{i<=d} W[i, d] * V_i(s_k),  (B, D+1)
+        bootstrap = th.matmul(next_values.T.unsqueeze(1), bootstrap_weights).squeeze(1)
+        return level_rewards + (1 - replay_data.dones) * bootstrap
 
     def _active_levels(self, update_index: int) -> list[bool]:
         """Level d is updated when ``update_index`` is a multiple of ``delayed_update_ratio ** d``."""
@@ -292,7 +309,6 @@ class GSAC(SAC):
         for gradient_step in range(gradient_steps):
             update_index = self._n_updates + gradient_step
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            level_rewards, bootstrap_weights = self._level_terms(replay_data)
 
             # We need to sample because `log_std` may have changed between two gradient steps
             if self.use_sde:
@@ -318,14 +334,7 @@ class GSAC(SAC):
                 self.ent_coef_optimizer.step()
 
             with th.no_grad():
-                next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
-                # V_i(s') = min_j Qbar_{i,j}(s', a') - alpha * log pi(a'|s'),  (D+1, B)
-                next_q_values = self.critic_target(replay_data.next_observations, next_actions)
-                next_min_q = next_q_values.min(dim=1).values / scales[:, None]
-                next_values = next_min_q - ent_coef * next_log_prob.reshape(1, -1)
-                # target_d = R_d + (1 - terminated) * sum_{i<=d} W[i, d] * V_i(s_k),  (B, D+1)
-                bootstrap = th.matmul(next_values.T.unsqueeze(1), bootstrap_weights).squeeze(1)
-                target_q_values = level_rewards + (1 - replay_data.dones) * bootstrap
+                target_q_values = self._critic_targets(replay_data, ent_coef)
                 # trained units: q_d = Q_d * scale_d
                 target_q_scaled = (target_q_values * scales).T.unsqueeze(1)  # (D+1, 1, B)
 
