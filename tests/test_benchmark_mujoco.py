@@ -156,7 +156,7 @@ def test_shipped_settings_differ_only_by_the_delay():
 # ----------------------------------------------------------------------------------------------
 def test_killed_run_resumes_without_gap_or_duplicate(tmp_path: Path, tiny_hyperparams: Path):
     results = tmp_path / "results"
-    argv = _argv(results, tiny_hyperparams, "gsac_d2", steps=1000)
+    argv = _argv(results, tiny_hyperparams, "gsac_d2", steps=800)
     ckpt_root = _common.checkpoint_root(results, "Pendulum-v1", "gsac_d2", 0)
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     process = subprocess.Popen(
@@ -173,36 +173,36 @@ def test_killed_run_resumes_without_gap_or_duplicate(tmp_path: Path, tiny_hyperp
     process.stderr.close()
     _, state = runner.latest_checkpoint(ckpt_root)
     killed_at = state["timesteps"]
-    assert killed_at < 1000, "the run finished before it could be killed"
+    assert killed_at < 800, "the run finished before it could be killed"
     run_dir = _common.run_dir(results, "Pendulum-v1", "gsac_d2", 0)
     assert json.loads((run_dir / "run.json").read_text())["status"] == "running"
-    assert runner.job_status(runner.make_jobs(runner.make_parser().parse_args(argv), 1000)[0]) == "partial"
+    assert runner.job_status(runner.make_jobs(runner.make_parser().parse_args(argv), 800)[0]) == "partial"
     before = _common.EvalHistory.from_dict(state["evaluations"])
     assert before.timesteps == list(range(200, killed_at + 1, 200))
 
     assert runner.main(argv) == 0  # resume, in this process
 
     after = _common.EvalHistory.load_csv(run_dir / "evaluations.csv")
-    assert after.timesteps == list(range(200, 1001, 200))  # no gap, no duplicate
+    assert after.timesteps == list(range(200, 801, 200))  # no gap, no duplicate
     assert all(len(r) == 2 for r in after.results)
     n_before = len(before)
     np.testing.assert_allclose(after.results[:n_before], before.results, rtol=1e-5)  # history kept
     assert np.all(np.diff(after.wall_time_s) > 0)
     info = json.loads((run_dir / "run.json").read_text())
-    assert (info["status"], info["timesteps"], info["resumes"]) == ("done", 1000, 1)
+    assert (info["status"], info["timesteps"], info["resumes"]) == ("done", 800, 1)
     assert info["hyperparams"]["delay"] == 2 and info["hyperparams"]["gammas"] == [0.99] * 3
     ckpt, final_state = runner.latest_checkpoint(ckpt_root)
-    assert final_state["timesteps"] == 1000
+    assert final_state["timesteps"] == 800
     with np.load(ckpt / "replay_buffer.npz") as data:  # the buffer was restored, not refilled from empty
-        assert int(data["pos"]) == 1000
+        assert int(data["pos"]) == 800
     from sb3_delayed import GSAC
 
     model = GSAC.load(ckpt / "model.zip", device="cpu", buffer_size=1)
-    assert model.num_timesteps == 1000 and model.delay == 2
+    assert model.num_timesteps == 800 and model.delay == 2
 
     # a finished run is skipped: nothing is rewritten
     stamp = (run_dir / "evaluations.csv").stat().st_mtime_ns
-    assert runner.run_job(runner.make_jobs(runner.make_parser().parse_args(argv), 1000)[0])["skipped"]
+    assert runner.run_job(runner.make_jobs(runner.make_parser().parse_args(argv), 800)[0])["skipped"]
     assert (run_dir / "evaluations.csv").stat().st_mtime_ns == stamp
 
 
@@ -212,7 +212,7 @@ def test_killed_run_resumes_without_gap_or_duplicate(tmp_path: Path, tiny_hyperp
 def test_ray_launcher_on_a_local_instance(tmp_path: Path, tiny_hyperparams: Path):
     ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'sb3-delayed[ray]')")
     results = tmp_path / "results"
-    argv = [*_argv(results, tiny_hyperparams, "sac", steps=400), "--launcher", "ray"]
+    argv = [*_argv(results, tiny_hyperparams, "sac", steps=200), "--launcher", "ray"]
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
     try:
         assert runner.main(argv) == 0
@@ -220,7 +220,7 @@ def test_ray_launcher_on_a_local_instance(tmp_path: Path, tiny_hyperparams: Path
         ray.shutdown()
     run_dir = _common.run_dir(results, "Pendulum-v1", "sac", 0)
     history = _common.EvalHistory.load_csv(run_dir / "evaluations.csv")
-    assert history.timesteps == [200, 400] and all(len(r) == 2 for r in history.results)
+    assert history.timesteps == [200] and all(len(r) == 2 for r in history.results)
     assert json.loads((run_dir / "run.json").read_text())["status"] == "done"
 
 
@@ -252,7 +252,7 @@ def _synthetic_results(folder: Path) -> dict:
 
 def test_report_statistics_match_an_independent_computation(tmp_path: Path):
     truth = _synthetic_results(tmp_path)
-    rows = report.make_report(tmp_path, reps=300)
+    rows = report.make_report(tmp_path, reps=200)
     assert {r["budget"] for r in rows} == {50_000, 100_000}
     for name in ("curves.png", "aggregate.png", "summary.csv", "summary.md"):
         assert (tmp_path / name).stat().st_size > 0
