@@ -40,6 +40,11 @@ SUMMARY_COLUMNS = ("budget", "scope", "metric", "arm", "n_seeds", "n_envs", "val
 BASELINE = "sac"
 ARM_COLORS = {"sac": "tab:blue", "gsac_d1": "tab:orange", "gsac_d2": "tab:green"}
 
+
+def _arm_order(arm: str) -> tuple[bool, str]:
+    return (arm != BASELINE, arm)
+
+
 Histories = dict[str, dict[str, dict[int, EvalHistory]]]  # env -> arm -> seed -> history
 
 
@@ -244,7 +249,7 @@ def plot_curves(histories: Histories, path: Path, reps: int) -> None:
     envs = sorted(histories)
     fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8), squeeze=False)
     for ax, env_id in zip(axes[0], envs, strict=True):
-        for arm in sorted(histories[env_id]):
+        for arm in sorted(histories[env_id], key=_arm_order):
             c = curve(histories[env_id][arm], reps)
             n_min, n_max = int(c["n"].min()), int(c["n"].max())
             seeds = f"{n_max} seeds" if n_min == n_max else f"{n_min}-{n_max} seeds"
@@ -272,7 +277,7 @@ def plot_aggregate(rows: list[dict], path: Path) -> None:
     budgets = sorted({r["budget"] for r in rows})
     for ax, metric in ((ax_iqm, "iqm_normalised"), (ax_poi, f"prob_improvement_over_{BASELINE}")):
         selected = [r for r in rows if r["metric"] == metric]
-        arms = sorted({r["arm"] for r in selected})
+        arms = sorted({r["arm"] for r in selected}, key=_arm_order)
         width = 0.8 / max(len(arms), 1)
         for k, arm in enumerate(arms):
             for r in (r for r in selected if r["arm"] == arm):
@@ -304,7 +309,7 @@ def plot_aggregate(rows: list[dict], path: Path) -> None:
     ax_iqm.set_ylabel("IQM of normalised score")
     ax_poi.set_ylabel(f"P(arm > {BASELINE})")
     ax_poi.axhline(0.5, color="gray", linestyle="--", linewidth=1)
-    ax_poi.set_ylim(0, 1)
+    ax_poi.set_ylim(0, 1.1)
     fig.suptitle("rliable aggregates over envs, 95% stratified-bootstrap CI", fontsize=10)
     _save_figure(fig, path)
     plt.close(fig)
@@ -326,7 +331,7 @@ def format_steps(steps: int) -> str:
 
 def summary_markdown(rows: list[dict]) -> str:
     """The summary as one markdown table: a row per budget x scope x metric, a column per arm."""
-    arms = sorted({r["arm"] for r in rows}, key=lambda a: (a != BASELINE, a))
+    arms = sorted({r["arm"] for r in rows}, key=_arm_order)
     cells: dict[tuple, dict[str, str]] = defaultdict(dict)
     for r in rows:
         cells[(r["budget"], r["metric"] != "mean_return", r["scope"], r["metric"])][r["arm"]] = (
