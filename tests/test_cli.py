@@ -106,3 +106,41 @@ def test_python_dash_m_runs_the_command_line():
         [sys.executable, "-m", "sb3_delayed", "--help"], capture_output=True, text=True, check=False
     )
     assert result.returncode == 0 and "sb3-delayed" in result.stdout
+
+
+def corridor_successes_by_walking(corridor, policy: np.ndarray) -> np.ndarray:
+    """Independent success mask: follow the deterministic policy from every cell for n_states steps."""
+    n_states = corridor.n_states
+    next_state = np.array([[corridor.next_state(s, a) for a in range(2)] for s in range(n_states)])
+    cells = np.arange(n_states)
+    for _ in range(n_states):
+        cells = next_state[cells, policy[cells]]
+    return cells == n_states - 1
+
+
+def test_demo_trains_evaluates_solves_and_plots(tmp_path, capsys):
+    from sb3_delayed.zoo.demo import demo_main
+
+    argv = ["-n", "150", "--eval-episodes", "1", "--training-evals", "1", "-o", str(tmp_path / "demo")]
+    result = demo_main([*argv, "-f", str(tmp_path / "logs")])
+    out = capsys.readouterr().out
+    # trained through `train` (the zoo's files), evaluated, mean return printed
+    assert (result.save_path / f"{ENV}.zip").is_file() and (result.save_path / ENV / "config.yml").is_file()
+    assert GSAC.load(result.save_path / f"{ENV}.zip", buffer_size=1).num_timesteps == 150
+    assert f"GSAC mean return over 1 episodes: {result.mean_return:.1f}" in out
+    assert -200 * 16.3 <= result.mean_return <= 0  # Pendulum's reward per step lies in [-16.3, 0]
+    # corridor: geometric D = 0 against delayed D = 5, success rates printed and checked by walking
+    geometric, delayed = result.corridor
+    assert (geometric.delay, delayed.delay) == (0, 5)
+    from sb3_delayed.envs.corridor import CorridorEnv
+
+    corridor = CorridorEnv()
+    for solution in result.corridor:
+        walked = corridor_successes_by_walking(corridor, solution.policy)
+        np.testing.assert_array_equal(solution.success, walked)
+        assert solution.success_rate == walked.mean()
+        assert f"D = {solution.delay} " in out and f"success rate {solution.success_rate:.4f}" in out
+    assert delayed.success_rate > geometric.success_rate  # the delayed criterion crosses the penalty zone
+    assert sorted(path.name for path in result.figures) == ["corridor.png", "pendulum_gsac.png"]
+    for path in result.figures:
+        assert path.parent == tmp_path / "demo" and path.read_bytes()[:4] == b"\x89PNG"

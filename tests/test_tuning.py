@@ -146,6 +146,8 @@ def test_two_worker_processes_share_one_journal_study(tmp_path):
                 "shared",
                 "--verbose",
                 "0",
+                "-n",
+                "100",  # no update at all (learning_starts 190): the test is about the shared storage
             ],
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,

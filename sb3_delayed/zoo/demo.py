@@ -171,6 +171,7 @@ def run_demo(
     corridor_delay: int = 5,
     corridor_gamma: float = 0.999,
     num_threads: int = 1,
+    training_evals: int = 5,
 ) -> DemoResult:
     """
     Run the demo (see the module docstring).
@@ -183,6 +184,7 @@ def run_demo(
     :param corridor_delay: the delayed criterion's D on the corridor (compared with D = 0)
     :param corridor_gamma: the corridor's common discount gamma_0 = .. = gamma_D
     :param num_threads: torch threads (1 is fastest for these small networks on a few cores)
+    :param training_evals: evaluations (2 episodes each) during training, for the learning curve
     :return: the measured numbers and the written files
     """
     import matplotlib
@@ -199,7 +201,9 @@ def run_demo(
     output_dir.mkdir(parents=True, exist_ok=True)
 
     print(f"[1/3] GSAC (delay 1) on {ENV_ID}: {n_timesteps} steps with sb3-delayed train")
-    eval_freq = max(n_timesteps // 5, 1)
+    if training_evals < 1:
+        raise ValueError(f"training_evals must be >= 1, got {training_evals}")
+    eval_freq = max(n_timesteps // training_evals, 1)
     manager = train(
         [
             "--algo",
@@ -216,7 +220,7 @@ def run_demo(
             "--eval-freq",
             str(eval_freq),
             "--eval-episodes",
-            "3",
+            "2",
             "--num-threads",
             str(num_threads),
             "--verbose",
@@ -266,6 +270,7 @@ def demo_main(argv: Sequence[str]) -> DemoResult:
     parser.add_argument("--corridor-delay", type=int, default=5, help="D of the delayed corridor criterion")
     parser.add_argument("--corridor-gamma", type=float, default=0.999, help="common discount on the corridor")
     parser.add_argument("--num-threads", type=int, default=1, help="torch threads")
+    parser.add_argument("--training-evals", type=int, default=5, help="evaluations during training")
     args = parser.parse_args(list(argv))
     return run_demo(
         args.n_timesteps,
@@ -276,4 +281,5 @@ def demo_main(argv: Sequence[str]) -> DemoResult:
         args.corridor_delay,
         args.corridor_gamma,
         args.num_threads,
+        args.training_evals,
     )
