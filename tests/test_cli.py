@@ -141,6 +141,8 @@ def test_demo_trains_evaluates_solves_and_plots(tmp_path, capsys):
         assert solution.success_rate == walked.mean()
         assert f"D = {solution.delay} " in out and f"success rate {solution.success_rate:.4f}" in out
     assert delayed.success_rate > geometric.success_rate  # the delayed criterion crosses the penalty zone
+    summary = (tmp_path / "demo" / "summary.txt").read_text()
+    assert f"D = 5: success rate {delayed.success_rate:.4f}" in summary and "wall time" in summary
     assert sorted(path.name for path in result.figures) == ["corridor.png", "pendulum_gsac.png"]
     for path in result.figures:
         assert path.parent == tmp_path / "demo" and path.read_bytes()[:4] == b"\x89PNG"

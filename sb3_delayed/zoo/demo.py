@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -96,7 +97,7 @@ def solve_corridor_delays(delays: Sequence[int], gamma: float) -> tuple[list[Cor
     return results, corridor
 
 
-def plot_pendulum(save_path: Path, output: Path) -> Path:
+def plot_pendulum(save_path: Path, output: Path, title: str) -> Path:
     import matplotlib.pyplot as plt
 
     from sb3_delayed.zoo.plotting import load_run
@@ -109,7 +110,7 @@ def plot_pendulum(save_path: Path, output: Path) -> Path:
         axis.plot(run.eval_timesteps, run.eval_returns, "s-", linewidth=2, label="evaluation (deterministic)")
     axis.set_xlabel("timesteps")
     axis.set_ylabel("episode return")
-    axis.set_title("GSAC (D = 1, gamma_0 = gamma_1 = 0.99) on Pendulum-v1")
+    axis.set_title(title)
     axis.grid(alpha=0.3)
     axis.legend()
     figure.tight_layout()
@@ -230,6 +231,7 @@ def run_demo(
     assert manager is not None
     save_path = Path(manager.save_path)
     mean_return, std_return, random_mean = evaluate_pendulum(save_path, eval_episodes, seed=seed + 1)
+    discount_text = f"D = {manager.saved_config['delay']}, gammas = {manager.saved_config['gammas']}"
     print(
         f"GSAC mean return over {eval_episodes} episodes: {mean_return:.1f} +/- {std_return:.1f} "
         f"(random actions on the same episodes: {random_mean:.1f}); model in {save_path}"
@@ -247,12 +249,26 @@ def run_demo(
 
     print(f"[3/3] Figures in {output_dir}")
     figures = [
-        plot_pendulum(save_path, output_dir / "pendulum_gsac.png"),
+        plot_pendulum(save_path, output_dir / "pendulum_gsac.png", f"GSAC ({discount_text}) on {ENV_ID}"),
         plot_corridor(corridor_results, corridor, corridor_gamma, output_dir / "corridor.png"),
     ]
     for figure in figures:
         print(f"  {figure}")
     seconds = time.perf_counter() - start
+    summary = output_dir / "summary.txt"
+    lines = [
+        f"command: {' '.join(sys.orig_argv)}",
+        f"GSAC ({discount_text}) on {ENV_ID}, {n_timesteps} steps, seed {seed}: mean return over "
+        f"{eval_episodes} episodes {mean_return:.1f} +/- {std_return:.1f} (random: {random_mean:.1f})",
+    ]
+    lines += [
+        f"corridor, gamma_d = {corridor_gamma}, D = {result.delay}: success rate {result.success_rate:.4f} "
+        f"({result.n_iter} policy iterations, converged={result.converged})"
+        for result in corridor_results
+    ]
+    lines.append(f"wall time: {seconds:.0f} s")
+    summary.write_text("\n".join(lines) + "\n")
+    print(f"  {summary}")
     print(f"Demo done in {seconds:.0f} s")
     return DemoResult(mean_return, std_return, random_mean, corridor_results, figures, save_path, seconds)
 

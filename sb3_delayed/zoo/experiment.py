@@ -54,6 +54,8 @@ class DelayedExperimentManager(ExperimentManager):
         if self.args is not None:
             # record the file actually read in args.yml
             self.args.conf_file = self.config
+        #: the hyperparameters of the run, as saved in config.yml (set when the experiment is set up)
+        self.saved_config: dict[str, Any] = {}
         DelayedExperimentManager.last_instance = self
 
     def _entry_name(self) -> str:
@@ -72,6 +74,10 @@ class DelayedExperimentManager(ExperimentManager):
             raise
         except (ValueError, TypeError) as error:
             raise HyperparameterError(f"{self._entry_name()}: {self.algo} refused it: {error}") from error
+
+    def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
+        self.saved_config = dict(saved_hyperparams)
+        super()._save_config(saved_hyperparams)
 
     def _preprocess_action_noise(
         self, hyperparams: dict[str, Any], saved_hyperparams: dict[str, Any], env: VecEnv
