@@ -1,0 +1,73 @@
+"""Bad GSAC arguments raise a ValueError naming the argument; non-finite losses stop training."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from sb3_delayed import GSAC
+
+SMALL = dict(learning_starts=10, batch_size=8, policy_kwargs={"net_arch": [8]}, seed=0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(delay=-1), "delay"),
+        (dict(delay=1.5), "delay"),
+        (dict(delay=1, gammas=[0.9]), "gammas"),
+        (dict(delay=1, gammas=[0.9, 1.0]), r"gammas\[1\]"),
+        (dict(delay=1, gammas=[0.0, 0.9]), r"gammas\[0\]"),
+        (dict(delay=1, gammas=[0.9, float("nan")]), r"gammas\[1\]"),
+        (dict(delay=1, gamma=1.0), "gamma"),
+        (dict(delay=1, gammas=[0.9, 0.8], gamma=0.95), "gamma"),
+        (dict(delay=1, delay_weights=[1.0]), "delay_weights"),
+        (dict(delay=1, delay_weights=[1.0, float("inf")]), "delay_weights"),
+        (dict(delay=1, delay_weights=[0.0, 0.0]), "delay_weights"),
+        (dict(delayed_update_ratio=0), "delayed_update_ratio"),
+        (dict(n_steps=0), "n_steps"),
+        (dict(critic_layout="stacked"), "critic_layout"),
+        (dict(normalize_levels="yes"), "normalize_levels"),
+        (dict(policy_kwargs={"n_levels": 5}), "n_levels"),
+    ],
+)
+def test_bad_arguments(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        GSAC("MlpPolicy", "Pendulum-v1", **{**SMALL, **kwargs})
+
+
+def test_gamma_equal_to_first_discount_is_accepted():
+    model = GSAC("MlpPolicy", "Pendulum-v1", delay=1, gammas=[0.9, 0.8], gamma=0.9, **SMALL)
+    assert model.gamma == 0.9 and model.gammas == [0.9, 0.8]
+
+
+def test_action_space_must_be_box():
+    with pytest.raises(ValueError, match="Box action space"):
+        GSAC("MlpPolicy", "CartPole-v1", **SMALL)
+
+
+def test_n_steps_with_dict_observations():
+    from stable_baselines3.common.envs import BitFlippingEnv
+
+    with pytest.raises(ValueError, match="n_steps"):
+        GSAC("MultiInputPolicy", BitFlippingEnv(n_bits=3, continuous=True), n_steps=3, **SMALL)
+
+
+class ExplodingReward(gym.Wrapper):
+    """Returns a non-finite reward from step ``at`` on."""
+
+    def __init__(self, env, at):
+        super().__init__(env)
+        self.at, self.steps = at, 0
+
+    def step(self, action):
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        return observation, (np.inf if self.steps >= self.at else reward), terminated, truncated, info
+
+
+def test_non_finite_loss_names_level_and_step():
+    model = GSAC("MlpPolicy", ExplodingReward(gym.make("Pendulum-v1"), at=25), delay=1, **SMALL)
+    with pytest.raises(FloatingPointError, match=r"critic loss of level 0 is (inf|nan) at gradient step \d+"):
+        model.learn(200)
+    # the weights were not updated with the non-finite loss
+    assert np.all(np.isfinite(model.policy.parameters_to_vector()))
