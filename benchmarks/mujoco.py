@@ -282,6 +282,8 @@ def _make_callbacks(job: Job, env_name: str, bookkeeping: dict[str, Any]):
                 "resumes": bookkeeping["resumes"],
             }
             write_checkpoint(bookkeeping["ckpt_root"], self.model, env_name, state)
+            bookkeeping["info"].update(timesteps=state["timesteps"], wall_time_s=state["wall_time_s"])
+            atomic_write_json(bookkeeping["run_dir"] / "run.json", bookkeeping["info"])
 
     return PublishAfterEval(), CheckpointAtRolloutEnd()
 
@@ -379,6 +381,7 @@ def run_job(job: Job) -> dict[str, Any]:
         "resumes": resumes,
         "ckpt_root": ckpt_dir,
         "run_dir": out_dir,
+        "info": info,
     }
     after_eval, checkpointer = _make_callbacks(job, str(experiment.env_name), bookkeeping)
     eval_callback = EvalCallback(
@@ -587,6 +590,7 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--threads", type=int, default=1, help="torch threads per run")
     parser.add_argument("--no-random-scores", action="store_true", help="skip measuring random-policy scores")
+    parser.add_argument("--list", action="store_true", help="print every job's status and steps, run nothing")
     parser.add_argument("--verbose", type=int, default=1)
     return parser
 
@@ -622,6 +626,12 @@ def main(argv: list[str] | None = None) -> int:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     start = time.monotonic()
     results_dir = Path(args.results_dir)
+    if args.list:
+        for job in make_jobs(args, max(args.steps)):
+            info = read_json(run_dir(job.results_dir, job.env_id, job.arm, job.seed) / "run.json") or {}
+            steps = f"{info.get('timesteps', 0):>9d} / {job.n_timesteps}"
+            print(f"{job.name:40s} {job_status(job):8s} {steps} steps")
+        return 0
     results_dir.mkdir(parents=True, exist_ok=True)
     command = "python benchmarks/mujoco.py " + " ".join(sys.argv[1:] if argv is None else argv)
     atomic_write_text(results_dir / "COMMAND_sweep.txt", command + "\n")
