@@ -148,12 +148,13 @@ def test_blackwell_reduced(tmp_path, workers):
     mdp, goals = blackwell._corridor(2000)
     next_state = mdp.transitions.indices.reshape(mdp.n_states, mdp.n_actions)
     for gamma in (0.9, 0.99):
-        values = optimal_values(next_state, mdp.rewards, gamma, sweeps=3000)
+        values = optimal_values(next_state, mdp.rewards, gamma, sweeps=4000)
         policy = (mdp.rewards + gamma * values[next_state]).argmax(axis=1)
         states = np.arange(mdp.n_states)
         for _ in range(mdp.n_states):
             states = next_state[states, policy[states]]
         expected = np.isin(states, goals).mean()
         row = next(row for row in rows if row["delay"] == "0" and float(row["gamma"]) == gamma)
-        assert float(row["success"]) == pytest.approx(expected, abs=1e-9)
+        # at gamma = 0.9 one cell is an exact tie (0.9 * gamma^a = gamma^(a+1)): one cell of slack
+        assert float(row["success"]) == pytest.approx(expected, abs=1.01 / mdp.n_states)
     assert (tmp_path / "blackwell.png").stat().st_size > 0

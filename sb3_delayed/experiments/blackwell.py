@@ -7,12 +7,9 @@ whose policy ends in the best cell. The deceptive cell itself is absorbing, so t
 success is ``1 - 1/n_states``: that is "full success" (written 1 in the figure). Cells run in
 parallel processes (``--workers``).
 
-Ties: the solver keeps the current action unless another beats it by more than ``rtol`` relative to
-the values, with a floor of ``1e-3`` of the criterion's value scale (policy iteration needs such a
-floor: the value 0 of a random policy's left-right loops is computed with rounding noise, and
-``--rtol 0`` lets that noise flip actions for thousands of steps). At gamma = 0.9 the true
-differences ``~gamma^k`` of cells more than a few hundred steps from both rewards fall under that
-floor, so those cells keep their random first action: the bottom row reads below the exact 0.5.
+Ties: the solver keeps the current action unless another beats it by more than its relative
+tolerance (``--rtol``, default the solver's). At gamma = 0.9 one cell near the middle is an exact tie
+in exact arithmetic (``0.9 * gamma^a = gamma^(a+1)``), so runs differ there by one cell (1/2000).
 
     python -m sb3_delayed.experiments.blackwell --delays 0-14 --exponents 1-14 --runs 10
 """

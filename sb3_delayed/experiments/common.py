@@ -101,3 +101,14 @@ class Recorder:
         (self.out / f"{self.stem}_command.txt").write_text(text)
         print(f"{self.name}: wall time {wall:.1f} s, outputs in {self.out}")
         return wall
+
+
+def best_average_reward(maze_name: str, horizon: int = HORIZON) -> float:
+    """The ceiling of the average-reward metric: ``max (1/horizon) sum_{t<horizon} E[r_t]`` over all
+    non-stationary policies, from a uniform start, by backward induction on the deterministic maze."""
+    env = make_maze(maze_name)
+    values = np.zeros(env.n_states)
+    for _ in range(horizon):
+        # V_{k+1}(s) = max_a r(s, a) + V_k(next(s, a))
+        values = (env.cell_rewards[:, None] + values[env.next_state]).max(axis=1)
+    return float(values.mean() / horizon)

@@ -20,6 +20,7 @@ from sb3_delayed.experiments.common import (
     MAZE_TITLES,
     MAZES,
     Recorder,
+    best_average_reward,
     make_maze,
     maze_metrics,
     output_parser,
@@ -129,6 +130,7 @@ def plot_h_close(rows: list[dict], references: list[dict], path) -> None:
                 best = max(maze_references, key=lambda row: row["weighted_return"])
                 ax.axhline(best["average_reward"], color="gray", lw=1.2, alpha=0.8)
                 ax.axhline(best["weighted_return"], color="gray", lw=1.2, ls="--", alpha=0.8)
+            ax.axhline(best_average_reward(maze), color="black", lw=1.0, ls=":")
             ax.set_title(f"{MAZE_TITLES.get(maze, maze)}, tail = {tail}", fontsize=10)
             ax.grid(alpha=0.3)
             if i == len(tails) - 1:
@@ -149,6 +151,7 @@ def plot_h_close(rows: list[dict], references: list[dict], path) -> None:
         Line2D([], [], color="black", ls="-", label="average reward over 4000 steps"),
         Line2D([], [], color="black", ls="--", label=r"$\Phi_D$-weighted return / $\sum\Phi_D$"),
     ]
+    handles.append(Line2D([], [], color="black", ls=":", label="best possible average reward"))
     if reference_delay is not None:
         handles.append(
             Line2D([], [], color="gray", lw=1.2, label=f"best stationary policy, D = {reference_delay}")

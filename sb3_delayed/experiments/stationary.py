@@ -17,9 +17,11 @@ import numpy as np
 from tqdm import tqdm
 
 from sb3_delayed.experiments.common import (
+    HORIZON,
     MAZE_TITLES,
     MAZES,
     Recorder,
+    best_average_reward,
     make_maze,
     maze_metrics,
     output_parser,
@@ -122,7 +124,7 @@ def plot_stationary(rows: list[dict], path) -> None:
                     color="black",
                     annotation_clip=False,
                 )
-        ax.axhline(1.0, color="green", lw=0.6, alpha=0.5)
+        ax.axhline(best_average_reward(maze), color="green", lw=1.0, ls=":")
         ax.set(title=MAZE_TITLES.get(maze, maze), xlabel="delay D", xticks=delays)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("reward units")
@@ -133,8 +135,9 @@ def plot_stationary(rows: list[dict], path) -> None:
         Line2D([], [], color="tab:red", label=r"$\gamma_0$-optimal start"),
         Line2D([], [], color="gray", ls="-", label="average reward over 4000 steps"),
         Line2D([], [], color="gray", ls="--", label=r"$\Phi_D$-weighted return / $\sum\Phi_D$"),
+        Line2D([], [], color="green", ls=":", label="best possible average reward (4000-step optimum)"),
     ]
-    figure.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    figure.legend(handles=handles, loc="lower center", ncol=5, fontsize=8, frameon=False)
     figure.suptitle(
         "Delayed policy iteration, stationary policies (numbers on top: non-converged random "
         "starts; * the $\\gamma_0$ start too)",
@@ -193,6 +196,9 @@ def main(argv: list[str] | None = None) -> None:
 
     lines = []
     for maze in mazes:
+        lines.append(
+            f"{maze}: best possible average reward over {HORIZON} steps {best_average_reward(maze):.6f}"
+        )
         for init in ("random", "geometric"):
             selected = [row for row in rows if row["maze"] == maze and row["init"] == init]
             failed = [row for row in selected if not row["converged"]]
