@@ -151,6 +151,15 @@ def test_shipped_settings_differ_only_by_the_delay():
                 assert len(overrides.get("gammas", [0.99] * (delay + 1))) == delay + 1
 
 
+def test_settings_differing_beyond_the_delay_are_reported(tmp_path: Path, tiny_hyperparams: Path):
+    gsac = (tiny_hyperparams / "gsac.yml").read_text().replace("batch_size: 32", "batch_size: 64")
+    (tiny_hyperparams / "gsac.yml").write_text(gsac)
+    job = runner.Job("Pendulum-v1", "gsac_d1", 0, 1000, str(tmp_path), str(tiny_hyperparams))
+    _, _, overrides, differences = runner.arm_hyperparams(job)
+    assert differences == {"batch_size": {"sac": 32, "gsac": 64}}
+    assert overrides == {"delay": 1}  # the entry's two discounts already fit delay 1
+
+
 # ----------------------------------------------------------------------------------------------
 # Kill, resume, skip
 # ----------------------------------------------------------------------------------------------
