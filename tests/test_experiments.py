@@ -10,6 +10,7 @@ import pytest
 
 from sb3_delayed.envs.grid_maze import GridUMazeEnv
 from sb3_delayed.experiments import blackwell, h_close, phi_coefficients, stationary, value_maps
+from sb3_delayed.experiments.common import best_average_reward
 
 
 def read_csv(path):
@@ -57,7 +58,7 @@ def test_value_maps_geometric_deceived_delayed_not(tmp_path):
     expected = 0.01 * optimal_values(env.next_state, env.cell_rewards[:, None], 0.99)
     got = np.array([float(row["geometric_value"]) for row in rows])
     np.testing.assert_allclose(got, expected, atol=2e-6)
-    assert (tmp_path / "value_maps.png").stat().st_size > 0
+    assert (tmp_path / "value_maps.png").stat().st_size > 0 and (tmp_path / "mazes.png").stat().st_size > 0
 
 
 def test_stationary_reduced(tmp_path):
@@ -80,6 +81,10 @@ def test_stationary_reduced(tmp_path):
             assert row["converged"] == "True"
             assert float(row["weighted_return"]) == pytest.approx(expected, abs=2e-6)
         assert -1.0 <= float(row["average_reward"]) <= 1.0
+    # the ceiling drawn in the figure bounds every run, and D = 1 reaches it on the U-maze
+    ceiling = best_average_reward("umaze")
+    assert all(float(row["average_reward"]) <= ceiling + 1e-12 for row in rows)
+    assert max(float(row["average_reward"]) for row in rows if row["delay"] == "1") == pytest.approx(ceiling)
     assert (tmp_path / "stationary.png").stat().st_size > 0
 
 

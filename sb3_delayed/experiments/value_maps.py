@@ -4,7 +4,7 @@
 policy of the delayed criterion L_D (``gamma_i = 0.99 - i/1000``, delayed policy iteration started from
 the gamma_0-optimal policy). Values are divided by the criterion's mass ``sum_t Phi_D(t)``, so both
 maps read in reward units, on one colour scale. Cells whose policy ends in the deceptive cell are
-hatched.
+hatched. Also draws ``mazes.png``, the three mazes side by side (paper Figure 3).
 
     python -m sb3_delayed.experiments.value_maps --delay 5
 """
@@ -43,6 +43,27 @@ def solve_maze(maze_name: str, discount: DelayedDiscount, max_iter: int | None =
             success_rate(mdp, result.policy, [env.deceptive_state], per_state=True), dtype=bool
         ),
     }
+
+
+def plot_mazes(path) -> None:
+    """Paper Figure 3: the three mazes and their rewards, side by side."""
+    import matplotlib.pyplot as plt
+
+    from sb3_delayed.envs.rendering import draw_maze
+
+    envs = {name: make_maze(name) for name in MAZE_TITLES}
+    widths = [env.free_mask.shape[1] for env in envs.values()]
+    figure, axes = plt.subplots(
+        1, len(envs), figsize=(0.24 * sum(widths) + 1, 4.2), gridspec_kw={"width_ratios": widths}
+    )
+    for ax, (name, env) in zip(axes, envs.items(), strict=True):
+        draw_maze(ax, env, title=f"{MAZE_TITLES[name]} ({env.n_states} cells)")
+    figure.suptitle(
+        "Hard-exploration mazes: best +1 (green), deceptive +0.9 (blue), penalty -1 (red)", fontsize=10
+    )
+    figure.tight_layout()
+    figure.savefig(path, dpi=130)
+    plt.close(figure)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -141,6 +162,7 @@ def main(argv: list[str] | None = None) -> None:
         for name, run in (("geometric", geometric), (f"delayed D={args.delay}", delayed))
     )
     print(notes)
+    plot_mazes(args.out / "mazes.png")
     recorder.finish(notes)
 
 
