@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import os
 import sys
 import time
 from pathlib import Path
@@ -36,6 +37,7 @@ if __package__ in (None, ""):
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import atomic_save, atomic_write_json, atomic_write_text, read_json  # noqa: E402
@@ -198,10 +200,12 @@ def run_one(
     status = read_json(run_dir / "run.json")
     if status is not None and status.get("steps") == steps and (run_dir / "grid.npz").is_file():
         return status
+    if not claim_run(run_dir):
+        return {"steps": steps, "steps_per_s": None, "train_wall_s": None, "busy": True}
     env_id = MAZES[maze_name]
     model = make_model(algo, env_id, seed, hyperparams)
     start = time.perf_counter()
-    model.learn(total_timesteps=steps, progress_bar=True)
+    model.learn(total_timesteps=steps, callback=ProgressPrinter(f"{maze_name} {algo} seed {seed}"))
     train_s = time.perf_counter() - start
     model_path = out_dir / "models" / maze_name / algo / f"seed_{seed}.zip"
     atomic_save(model_path, model.save)
@@ -222,7 +226,41 @@ def run_one(
         "eval_wall_s": round(eval_s, 1),
     }
     atomic_write_json(run_dir / "run.json", status)
+    (run_dir / "running.pid").unlink(missing_ok=True)
     return status
+
+
+def claim_run(run_dir: Path) -> bool:
+    """Mark ``run_dir`` as being trained by this process; ``False`` if a live process already holds it."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    lock = run_dir / "running.pid"
+    try:
+        holder = int(lock.read_text())
+        os.kill(holder, 0)  # raises if no such process
+        if holder != os.getpid():
+            return False
+    except (OSError, ValueError):
+        pass  # no lock, unreadable, or its process is gone: take the run over
+    atomic_write_text(lock, str(os.getpid()))
+    return True
+
+
+class ProgressPrinter(BaseCallback):
+    """Print the step count and speed every ``every`` steps (a log-friendly progress line)."""
+
+    def __init__(self, name: str, every: int = 2000) -> None:
+        super().__init__()
+        self.name, self.every = name, every
+        self.start = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.every == 0:
+            elapsed = time.perf_counter() - self.start
+            print(
+                f"  {self.name}: {self.num_timesteps} steps, {self.num_timesteps / elapsed:.1f} steps/s",
+                flush=True,
+            )
+        return True
 
 
 # ----------------------------------------------------------------------------------------------
@@ -365,6 +403,9 @@ def main(argv: list[str] | None = None) -> None:
                         settings[maze_name][algo],
                         args.episodes_per_cell,
                     )
+                    if status.get("busy"):
+                        print(f"{maze_name} {algo} seed {seed}: being trained by another process, skipped")
+                        continue
                     print(
                         f"{maze_name} {algo} seed {seed}: {status['steps']} steps, "
                         f"{status['steps_per_s']} steps/s, train {status['train_wall_s']} s",

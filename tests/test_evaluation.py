@@ -152,3 +152,21 @@ def test_maze_benchmark_runs_resumes_and_plots(tmp_path):
     summary = (tmp_path / "summary.csv").read_text().splitlines()
     # a comment line with the command, the header, one row per algorithm
     assert summary[0].startswith("# python benchmarks/mazes.py") and len(summary) == 4
+
+
+def test_benchmark_run_lock(tmp_path):
+    import os
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from benchmarks import mazes
+
+    assert mazes.claim_run(tmp_path / "free")
+    assert (tmp_path / "free" / "running.pid").read_text() == str(os.getpid())
+    (tmp_path / "held").mkdir()
+    (tmp_path / "held" / "running.pid").write_text(str(os.getppid()))  # a live process
+    assert not mazes.claim_run(tmp_path / "held")
+    (tmp_path / "stale").mkdir()
+    (tmp_path / "stale" / "running.pid").write_text("999999999")  # no such process
+    assert mazes.claim_run(tmp_path / "stale")
