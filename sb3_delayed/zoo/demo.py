@@ -164,7 +164,7 @@ def plot_corridor(results: Sequence[CorridorResult], corridor, gamma: float, out
 
 
 def run_demo(
-    n_timesteps: int = 4000,
+    n_timesteps: int = 6000,
     seed: int = 0,
     eval_episodes: int = 10,
     output_dir: str | Path = "results/demo",
@@ -277,7 +277,7 @@ def demo_main(argv: Sequence[str]) -> DemoResult:
     """``sb3-delayed demo``: parse ``argv`` and call :func:`run_demo`."""
     parser = argparse.ArgumentParser(prog="sb3-delayed demo", description=__doc__.split("\n")[0])
     parser.add_argument(
-        "-n", "--n-timesteps", type=int, default=4000, help="GSAC training steps on Pendulum-v1"
+        "-n", "--n-timesteps", type=int, default=6000, help="GSAC training steps on Pendulum-v1"
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-episodes", type=int, default=10, help="episodes of the final evaluation")
