@@ -1,0 +1,192 @@
+"""Training throughput of SB3's SAC and GSAC (delay 0, 1, 2; both critic layouts), side by side.
+
+Every model is built with the same networks (256, 256), batch 256, train_freq 1 and gradient_steps 1,
+warmed up past ``learning_starts``, then timed for ``--steps`` environment steps per round. The
+algorithms are alternated inside each round (in a rotated order) so that a varying machine load
+hits all of them alike; ratios to SAC are taken within a round and their median is reported.
+Peak memory is the peak resident set size of a fresh process per algorithm whose replay buffer
+(``--buffer-size`` transitions) has been written in full, after a few hundred updates.
+
+    python benchmarks/throughput.py --envs Pendulum-v1 Hopper-v5 --rounds 3 --steps 300
+
+Writes ``results/throughput/throughput.csv``, ``memory.csv``, ``throughput.png`` and ``COMMAND.txt``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+
+# benchmarks/ holds scripts named like libraries (e.g. mujoco.py): keep them from shadowing imports
+_here = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [path for path in sys.path if os.path.abspath(path or os.curdir) != _here]
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import torch as th  # noqa: E402
+from stable_baselines3 import SAC  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from sb3_delayed import GSAC  # noqa: E402
+
+# name -> GSAC arguments (None: SB3's SAC)
+ALGORITHMS: dict[str, dict | None] = {
+    "SAC": None,
+    "GSAC d0": dict(delay=0),
+    "GSAC d1 separate": dict(delay=1, critic_layout="separate"),
+    "GSAC d1 shared": dict(delay=1, critic_layout="shared"),
+    "GSAC d2 separate": dict(delay=2, critic_layout="separate"),
+    "GSAC d2 shared": dict(delay=2, critic_layout="shared"),
+}
+TARGETS = {"GSAC d0": 1.0, "GSAC d1 shared": 0.95, "GSAC d1 separate": 0.75}
+
+
+def make_model(name: str, env_id: str, learning_starts: int, buffer_size: int, seed: int = 0):
+    common = dict(
+        learning_starts=learning_starts,
+        batch_size=256,
+        train_freq=1,
+        gradient_steps=1,
+        buffer_size=buffer_size,
+        policy_kwargs={"net_arch": [256, 256]},
+        seed=seed,
+        verbose=0,
+    )
+    options = ALGORITHMS[name]
+    if options is None:
+        return SAC("MlpPolicy", env_id, **common)
+    return GSAC("MlpPolicy", env_id, **options, **common)
+
+
+def memory_child(name: str, env_id: str, buffer_size: int, learning_starts: int) -> None:
+    """Runs in a fresh process: fill the buffer's memory, train, print the peak RSS (MiB) as JSON."""
+    th.set_num_threads(1)
+    model = make_model(name, env_id, learning_starts, buffer_size)
+    buffer = model.replay_buffer
+    for array in (buffer.observations, buffer.next_observations, buffer.actions, buffer.rewards, buffer.dones,
+                  buffer.timeouts):
+        array.fill(0)  # makes every page resident, as a full buffer would be
+    model.learn(learning_starts + 200)
+    # VmHWM: peak RSS of this process image (ru_maxrss would carry the forking parent's peak over exec)
+    with open("/proc/self/status") as status:
+        fields = dict(line.split(":", 1) for line in status)
+    print(json.dumps({"peak_rss_mib": int(fields["VmHWM"].split()[0]) / 1024}))
+
+
+def measure_memory(names: list[str], env_id: str, buffer_size: int, learning_starts: int) -> dict[str, float]:
+    peaks = {}
+    for name in names:
+        command = [sys.executable, __file__, "--memory-child", name, "--envs", env_id,
+                   "--buffer-size", str(buffer_size), "--learning-starts", str(learning_starts)]
+        output = subprocess.run(command, check=True, capture_output=True, text=True).stdout
+        peaks[name] = json.loads(output.strip().splitlines()[-1])["peak_rss_mib"]
+    return peaks
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--envs", nargs="+", default=["Pendulum-v1", "Hopper-v5"])
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=300, help="env steps timed per algorithm and round")
+    parser.add_argument("--learning-starts", type=int, default=300)
+    parser.add_argument("--buffer-size", type=int, default=1_000_000)
+    parser.add_argument("--out", default="results/throughput")
+    parser.add_argument("--memory-child", default=None, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.memory_child is not None:
+        memory_child(args.memory_child, args.envs[0], args.buffer_size, args.learning_starts)
+        return
+
+    th.set_num_threads(1)
+    os.makedirs(args.out, exist_ok=True)
+    start = time.perf_counter()
+    names = list(ALGORITHMS)
+    rows, memory_rows = [], []
+    for env_id in args.envs:
+        models = {}
+        for name in tqdm(names, desc=f"{env_id}: warm-up"):
+            models[name] = make_model(name, env_id, args.learning_starts, args.buffer_size)
+            models[name].learn(args.learning_starts + 50)  # past learning_starts: every step trains
+        for round_index in tqdm(range(args.rounds), desc=f"{env_id}: rounds"):
+            shift = round_index % len(names)
+            for name in names[shift:] + names[:shift]:
+                wall, cpu = time.perf_counter(), time.process_time()
+                models[name].learn(args.steps, reset_num_timesteps=False)
+                wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+                rows.append({"env": env_id, "round": round_index, "algorithm": name,
+                             "steps_per_s": args.steps / wall, "cpu_steps_per_s": args.steps / cpu})
+        del models
+        peaks = measure_memory(names, env_id, args.buffer_size, args.learning_starts)
+        memory_rows += [{"env": env_id, "algorithm": k, "peak_rss_mib": mib} for k, mib in peaks.items()]
+
+    with open(os.path.join(args.out, "throughput.csv"), "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    with open(os.path.join(args.out, "memory.csv"), "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=list(memory_rows[0]))
+        writer.writeheader()
+        writer.writerows(memory_rows)
+    with open(os.path.join(args.out, "COMMAND.txt"), "w") as file:
+        file.write(f"python {' '.join(sys.argv)}\n")
+        file.write(f"torch threads: {th.get_num_threads()}; CPU count: {os.cpu_count()}; "
+                   "the machine was shared with other jobs\n")
+
+    def ratio(env_id: str, name: str, key: str) -> float:
+        per_round = []
+        for round_index in range(args.rounds):
+            value = {r["algorithm"]: r[key] for r in rows if r["env"] == env_id and r["round"] == round_index}
+            per_round.append(value[name] / value["SAC"])
+        return float(np.median(per_round))
+
+    summary = []
+    header = (f"{'env':<12} {'algorithm':<18} {'steps/s':>8} {'x SAC (wall)':>12} {'x SAC (cpu)':>11} "
+              f"{'target':>6} {'peak MiB':>9} {'x SAC':>6}")
+    print(header)
+    for env_id in args.envs:
+        peaks = {r["algorithm"]: r["peak_rss_mib"] for r in memory_rows if r["env"] == env_id}
+        for name in names:
+            speeds = [r["steps_per_s"] for r in rows if r["env"] == env_id and r["algorithm"] == name]
+            speed = float(np.median(speeds))
+            entry = {"env": env_id, "algorithm": name, "steps_per_s": speed,
+                     "ratio_wall": ratio(env_id, name, "steps_per_s"),
+                     "ratio_cpu": ratio(env_id, name, "cpu_steps_per_s"),
+                     "peak_rss_mib": peaks[name], "memory_ratio": peaks[name] / peaks["SAC"]}
+            summary.append(entry)
+            target = f"{TARGETS[name]:.2f}" if name in TARGETS else ""
+            print(f"{env_id:<12} {name:<18} {speed:8.1f} {entry['ratio_wall']:12.3f} "
+                  f"{entry['ratio_cpu']:11.3f} {target:>6} {entry['peak_rss_mib']:9.0f} "
+                  f"{entry['memory_ratio']:6.3f}")
+    with open(os.path.join(args.out, "summary.csv"), "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=list(summary[0]))
+        writer.writeheader()
+        writer.writerows(summary)
+
+    fig, axes = plt.subplots(1, len(args.envs), figsize=(5.5 * len(args.envs), 3.8), squeeze=False)
+    for axis, env_id in zip(axes[0], args.envs, strict=True):
+        entries = [e for e in summary if e["env"] == env_id]
+        positions = np.arange(len(entries))
+        axis.bar(positions - 0.2, [e["ratio_wall"] for e in entries], 0.4, label="wall clock")
+        axis.bar(positions + 0.2, [e["ratio_cpu"] for e in entries], 0.4, label="process CPU time")
+        for position, entry in zip(positions, entries, strict=True):
+            if entry["algorithm"] in TARGETS:
+                axis.hlines(TARGETS[entry["algorithm"]], position - 0.45, position + 0.45, colors="k")
+        axis.set_xticks(positions, [e["algorithm"].replace("GSAC ", "") for e in entries], rotation=30)
+        axis.set(title=f"{env_id}: env-steps/s relative to SAC", ylabel="ratio (median of rounds)")
+        axis.axhline(1.0, color="grey", lw=0.5)
+        axis.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "throughput.png"), dpi=120)
+    print(f"wrote {args.out}; wall time {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
