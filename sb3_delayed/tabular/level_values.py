@@ -72,7 +72,7 @@ class SparseLevelValues:
         bootstrap_value = self.values @ self.bootstrap_weights  # <Gamma w, V(s)>
         self.q_eta = self.reward_weight * self.mdp.rewards + self.mdp.expected_next(bootstrap_value)
 
-    def improvements(self) -> tuple[list[int], list[int], list[int]]:
+    def improvements(self, every_state: bool = False) -> tuple[list[int], list[int], list[int]]:
         """The greedy step: (states that change, their current actions, their new actions)."""
         improves, new_actions = greedy_improvements(self.q_eta, self.policy, self.rtol)
         states = np.flatnonzero(improves)
@@ -227,16 +227,16 @@ class IncrementalGraphValues:
 
     # ------------------------------------------------------------------ interface
 
-    def improvements(self) -> tuple[list[int], list[int], list[int]]:
+    def improvements(self, every_state: bool = False) -> tuple[list[int], list[int], list[int]]:
         """The greedy step over the candidate states: (states that change, old actions, new actions).
 
         ``Q_eta(s, a) = <1, w> r(s, a) + <Gamma w, V(next(s, a))>``; only states with an action into a
-        state whose values changed since the last step can change.
+        state whose values changed since the last step can change (``every_state``: check them all).
         """
         rtol, policy = self.rtol, self.policy
         bootstrap_value = self.bootstrap_value
         states, old_actions, new_actions = [], [], []
-        for state in self.candidates:
+        for state in range(self.n_states) if every_state else self.candidates:
             successors = self.successor_lists[state]
             weighted_rewards = self.weighted_reward_lists[state]
             current_action = policy[state]

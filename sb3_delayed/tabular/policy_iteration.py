@@ -152,6 +152,9 @@ class DelayedPolicyIteration:
         for _ in range(self.max_iter):
             states, old_actions, new_actions = levels.improvements()
             if not states:
+                # a fixed point of the candidates: confirm on every state before saying so
+                states, old_actions, new_actions = levels.improvements(every_state=True)
+            if not states:
                 converged = True
                 break
             changes.append((states, old_actions, new_actions))
@@ -169,8 +172,7 @@ class DelayedPolicyIteration:
             seen[policy_hash] = step
         else:
             # out of steps: the last policy may still be a fixed point (check every state)
-            levels.candidates = range(n_states)
-            converged = not levels.improvements()[0]
+            converged = not levels.improvements(every_state=True)[0]
             if not converged:
                 warnings.warn(
                     f"DelayedPolicyIteration stopped after max_iter={self.max_iter} greedy steps without "
