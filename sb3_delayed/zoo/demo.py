@@ -14,7 +14,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -173,6 +172,7 @@ def run_demo(
     corridor_gamma: float = 0.999,
     num_threads: int = 1,
     training_evals: int = 5,
+    command: str | None = None,
 ) -> DemoResult:
     """
     Run the demo (see the module docstring).
@@ -186,6 +186,7 @@ def run_demo(
     :param corridor_gamma: the corridor's common discount gamma_0 = .. = gamma_D
     :param num_threads: torch threads (1 is fastest for these small networks on a few cores)
     :param training_evals: evaluations (2 episodes each) during training, for the learning curve
+    :param command: the command line to record in ``summary.txt`` (default: the ``run_demo`` call)
     :return: the measured numbers and the written files
     """
     import matplotlib
@@ -257,7 +258,7 @@ def run_demo(
     seconds = time.perf_counter() - start
     summary = output_dir / "summary.txt"
     lines = [
-        f"command: {' '.join(sys.orig_argv)}",
+        f"command: {command or f'run_demo(n_timesteps={n_timesteps}, seed={seed})'}",
         f"GSAC ({discount_text}) on {ENV_ID}, {n_timesteps} steps, seed {seed}: mean return over "
         f"{eval_episodes} episodes {mean_return:.1f} +/- {std_return:.1f} (random: {random_mean:.1f})",
     ]
@@ -298,4 +299,5 @@ def demo_main(argv: Sequence[str]) -> DemoResult:
         args.corridor_gamma,
         args.num_threads,
         args.training_evals,
+        command=" ".join(["sb3-delayed demo", *argv]),
     )
