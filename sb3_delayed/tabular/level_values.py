@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import operator
+from itertools import accumulate
 
 import numpy as np
 import scipy.sparse as sp
@@ -121,6 +122,8 @@ class IncrementalGraphValues:
         self.reward_weight = float(np.sum(discount.weights))  # <1, w>
         self.bootstrap_weights = discount.gamma_matrix @ discount.weights  # Gamma w
         self.level_weights = discount.weights
+        self.level_weight_list: list[float] = self.level_weights.tolist()
+        self.bootstrap_weight_list: list[float] = self.bootstrap_weights.tolist()
         self.max_affected = max(32, n_states // 8) if max_affected is None else int(max_affected)
         # Python mirrors of the static tables
         self.successor_lists: list[list[int]] = self.successors.tolist()
@@ -218,11 +221,8 @@ class IncrementalGraphValues:
             for node in reversed(path):
                 # V_d(s) = r(s) + sum_{i<=d} gamma_i V_i(next(s))
                 reward = self.reward_lists[node][self.policy[node]]
-                bootstrap, node_levels = 0.0, []
-                for gamma, next_value in zip(gammas, values[next_state[node]], strict=True):
-                    bootstrap += gamma * next_value
-                    node_levels.append(reward + bootstrap)
-                values[node] = node_levels
+                bootstraps = accumulate(map(operator.mul, gammas, values[next_state[node]]))
+                values[node] = [reward + bootstrap for bootstrap in bootstraps]
                 solved.add(node)
 
     # ------------------------------------------------------------------ interface
@@ -263,8 +263,7 @@ class IncrementalGraphValues:
             return
         # no overflow check here: check_value_scale bounds every value below 1e300 beforehand
         self._solve_affected(affected)
-        level_weights = self.level_weights.tolist()
-        bootstrap_weights = self.bootstrap_weights.tolist()
+        level_weights, bootstrap_weights = self.level_weight_list, self.bootstrap_weight_list
         affected_list = list(affected)
         eta_update = []
         for state in affected_list:

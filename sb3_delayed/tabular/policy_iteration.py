@@ -41,6 +41,7 @@ class PolicyIterationResult:
     :param n_iter: number of greedy steps that changed the policy.
     :param history: ``L_eta`` under the start distribution of each visited policy (n_iter + 1 values).
     :param cycle_length: number of distinct policies in the detected cycle (0 if none).
+    :param n_changes: number of states whose action changed, per greedy step.
     """
 
     policy: np.ndarray
