@@ -73,7 +73,8 @@ class DelayedExperimentManager(ExperimentManager):
         except HyperparameterError:
             raise
         except (ValueError, TypeError) as error:
-            raise HyperparameterError(f"{self._entry_name()}: {self.algo} refused it: {error}") from error
+            message = f"{self._entry_name()}: {self.algo} could not be set up: {error}"
+            raise HyperparameterError(message) from error
 
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         self.saved_config = dict(saved_hyperparams)
