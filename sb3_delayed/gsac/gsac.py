@@ -209,7 +209,9 @@ class GSAC(SAC):
         buffer_class = self.replay_buffer_class or ReplayBuffer
         delayed_buffer = issubclass(buffer_class, DelayedNStepReplayBuffer)
         if delayed_buffer:
-            self.replay_buffer_kwargs.update(n_steps=self.n_steps, gammas=list(self.gammas))
+            # a copy, not the caller's dict
+            window = {"n_steps": self.n_steps, "gammas": self.gammas}
+            self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, **window}
         elif issubclass(buffer_class, NStepReplayBuffer):
             raise ValueError(
                 "replay_buffer_class=NStepReplayBuffer discounts with one gamma; GSAC needs the per-level "
