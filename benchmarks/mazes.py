@@ -93,12 +93,14 @@ def make_model(algo: str, env_id: str, seed: int, hyperparams: dict[str, Any]):
 # Stage 1: geometry, measured with the scripted controller
 # ----------------------------------------------------------------------------------------------
 def scripted_arrival(env: gym.Env, cell: tuple[int, int], goal: str) -> tuple[int | None, str | None]:
-    """Step at which the scripted controller, started at ``cell``'s centre, ends its episode, and where."""
+    """Step at which the scripted controller, started at ``cell``'s centre, reaches a goal, and which."""
     obs, _ = env.reset(options={"reset_cell": cell})
     for step in range(1, env.spec.max_episode_steps + 1):
         obs, _, terminated, truncated, info = env.step(env.unwrapped.expert_action(obs, goal))
+        if info["goal"] is not None:
+            return step, info["goal"]
         if terminated or truncated:
-            return (step, info["goal"]) if terminated else (None, None)
+            break
     return None, None
 
 
@@ -256,8 +258,11 @@ class ProgressPrinter(BaseCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps % self.every == 0:
             elapsed = time.perf_counter() - self.start
+            episodes = [info["r"] for info in self.model.ep_info_buffer or []]
+            recent = f"{np.mean(episodes):.3f}" if episodes else "n/a"
             print(
-                f"  {self.name}: {self.num_timesteps} steps, {self.num_timesteps / elapsed:.1f} steps/s",
+                f"  {self.name}: {self.num_timesteps} steps, {self.num_timesteps / elapsed:.1f} steps/s, "
+                f"mean return of the last {len(episodes)} training episodes {recent}",
                 flush=True,
             )
         return True

@@ -22,15 +22,18 @@ GAMMA = 0.99
 
 
 def drive(env: gym.Env, cell: tuple[int, int], goal: str, max_steps: int = 200) -> tuple[int, float, str]:
-    """Run the scripted controller from ``cell``: (steps until the episode ended, return, goal reached)."""
+    """Run the scripted controller from ``cell``: (arrival step at a goal, return, goal reached)."""
     obs, _ = env.reset(options={"reset_cell": cell})
-    total = 0.0
+    total, arrival, reached = 0.0, max_steps, None
     for step in range(1, max_steps + 1):
         obs, reward, terminated, truncated, info = env.step(env.unwrapped.expert_action(obs, goal))
         total += reward
-        if terminated or truncated:
-            return step, total, info["goal"]
-    return max_steps, total, None
+        if info["goal"] is not None and reached is None:
+            arrival, reached = step, info["goal"]
+        assert not terminated  # goals are absorbing, never terminal
+        if truncated:
+            break
+    return arrival, total, reached
 
 
 @pytest.mark.parametrize("env_class", [SMazeEnv, UMazeEnv])
@@ -84,12 +87,22 @@ def test_reaching_a_goal_pays_its_value_once_and_terminates(env_id, goal, value)
     env = gym.make(env_id)
     cell = env.unwrapped.goal_cells[goal]
     for seed in range(5):
-        env.reset(seed=seed)
-        steps, total, reached = drive(env, cell, goal)
-        assert reached == goal
-        assert total == pytest.approx(value)
-        ball = env.unwrapped.point_env.data.qpos[:2]
-        assert np.linalg.norm(ball - env.unwrapped.goal_positions[goal]) <= env.unwrapped.goal_radius
+        obs, _ = env.reset(seed=seed, options={"reset_cell": cell})
+        rewards, observations, truncations = [], [], []
+        for _ in range(30):
+            obs, reward, terminated, truncated, info = env.step(env.unwrapped.expert_action(obs, goal))
+            rewards.append(reward)
+            observations.append(obs)
+            truncations.append(truncated)
+            assert not terminated
+            if truncated:
+                break
+        # paid once, on arrival; the next step holds the ball at the goal's centre, pays 0 and truncates
+        assert rewards[-2:] == [pytest.approx(value), 0.0] and sum(rewards) == pytest.approx(value)
+        assert truncations[-2:] == [False, True] and info["goal"] == goal
+        held = np.concatenate([env.unwrapped.goal_positions[goal], [0.0, 0.0]]).astype(np.float32)
+        np.testing.assert_array_equal(observations[-1], held)
+        np.testing.assert_array_equal(observations[-2], held)
 
 
 @pytest.mark.parametrize("env_id", MAZE_IDS)

@@ -11,7 +11,13 @@ Design (see the README section "Continuous mazes" for the measurements behind it
   0.01 s, speed clipped at 5 per axis as in PointMaze), so the ball crosses a cell in about
   4 steps at full speed instead of 20;
 - reaching a goal (distance to its centre <= ``goal_radius`` after any physics step) pays the
-  goal's value once and terminates the episode; every other step pays 0 (no step penalty, no shaping);
+  goal's value once; every other step pays 0 (no step penalty, no shaping);
+- a reached goal is absorbing but does not *terminate*: the ball is held at the goal's centre
+  (observation ``(goal_x, goal_y, 0, 0)``) and the next step, paying 0, truncates the episode. Ending
+  with ``terminated`` would make SAC's entropy bonus, which a terminal state no longer collects, a
+  reason to avoid the goals (measured: after 30k steps SAC's critic valued wandering at about 6, far
+  above any goal, and reached none); an absorbing state keeps collecting it, so only the goal values
+  differ between the two choices. One held step is enough for learners to fit that state's value;
 - a reset starts at a free cell's centre plus uniform noise of ``+-position_noise_range`` cells per
   axis (PointMaze's usual noise); by default the cell is uniform over all free cells.
 """
@@ -199,6 +205,7 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
             name: maze_distances(self.maze_map, cell) for name, cell in self.goal_cells.items()
         }
 
+        self.absorbed_at: str | None = None  # the goal holding the ball, once reached
         self.action_space = self.point_env.action_space
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float32)
 
@@ -310,19 +317,27 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
         )
         self.point_env.set_state(self.maze.cell_rowcol_to_xy(np.array(cell)) + noise, np.zeros(2))
         self.reset_cell = cell
+        self.absorbed_at = None
         return self._observation(), {"reset_cell": cell}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if self.absorbed_at is not None:
+            # the absorbing goal state: nothing moves, nothing is paid; the episode is cut here (truncated,
+            # so learners bootstrap from this state, whose value is that of staying in it)
+            return self._observation(), 0.0, False, True, {"goal": self.absorbed_at}
         reached = None
         for _ in range(self.action_repeat):
             self.point_env.step(action)  # clips the action to [-1, 1] and the speed to 5 per axis
             reached = self._reached_goal()
             if reached is not None:
                 break
-        # sparse reward: the goal's value once, on arrival; the goals are absorbing (terminated)
-        reward = self.goal_rewards[reached] if reached is not None else 0.0
-        info = {"goal": reached}
-        return self._observation(), reward, reached is not None, False, info
+        reward = 0.0
+        if reached is not None:
+            # sparse reward: the goal's value once, on arrival; the ball is then held at the goal's centre
+            reward = self.goal_rewards[reached]
+            self.absorbed_at = reached
+            self.point_env.set_state(self.goal_positions[reached], np.zeros(2))
+        return self._observation(), reward, False, False, {"goal": reached}
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
