@@ -299,6 +299,26 @@ def job_status(job: Job) -> str:
     return "done" if info.get("timesteps", 0) >= job.n_timesteps else "partial"
 
 
+def archive_orphaned_history(out_dir: Path) -> Path | None:
+    """
+    A history without a checkpoint (e.g. results copied to a machine without ``models/``) cannot be
+    continued: the run restarts from scratch, and the old ``evaluations.csv`` / ``run.json`` are moved
+    to ``restarted_<k>/`` rather than overwritten. Returns that folder, ``None`` if there was nothing.
+    """
+    history_path = out_dir / "evaluations.csv"
+    if not history_path.is_file() or len(EvalHistory.load_csv(history_path)) == 0:
+        return None
+    files = [path for path in (history_path, out_dir / "run.json") if path.is_file()]
+    k = 0
+    while (out_dir / f"restarted_{k}").exists():
+        k += 1
+    archive = out_dir / f"restarted_{k}"
+    archive.mkdir()
+    for path in files:
+        os.replace(path, archive / path.name)
+    return archive
+
+
 def run_job(job: Job) -> dict[str, Any]:
     """
     Train one (env, arm, seed) run to ``job.n_timesteps``, resuming from its newest checkpoint.
@@ -332,6 +352,12 @@ def run_job(job: Job) -> dict[str, Any]:
 
     checkpoint = latest_checkpoint(ckpt_dir) if ckpt_dir.is_dir() else None
     if checkpoint is None:
+        archived = archive_orphaned_history(out_dir)
+        if archived is not None:
+            print(
+                f"[{job.name}] no checkpoint to continue from: restarting, old history in {archived}",
+                flush=True,
+            )
         history, wall_offset, resumes, trained_agent = EvalHistory(), 0.0, 0, ""
     else:
         ckpt_path, state = checkpoint

@@ -128,6 +128,18 @@ def test_incomplete_checkpoint_and_status_files_are_never_taken_as_done(tmp_path
     assert runner.job_status(job) == "done"
 
 
+def test_history_without_checkpoint_is_archived_not_overwritten(tmp_path: Path):
+    out_dir = tmp_path / "run"
+    assert runner.archive_orphaned_history(out_dir) is None
+    history = _common.EvalHistory([200], [[-1.0, -2.0]], [[200, 200]], [1.5])
+    history.save_csv(out_dir / "evaluations.csv")
+    _common.atomic_write_json(out_dir / "run.json", {"timesteps": 200})
+    archive = runner.archive_orphaned_history(out_dir)
+    assert archive == out_dir / "restarted_0" and not (out_dir / "evaluations.csv").exists()
+    assert _common.EvalHistory.load_csv(archive / "evaluations.csv") == history
+    assert json.loads((archive / "run.json").read_text()) == {"timesteps": 200}
+
+
 def test_job_validation_names_the_bad_argument(tmp_path: Path):
     with pytest.raises(ValueError, match="arm"):
         runner.Job("Pendulum-v1", "td3", 0, 1000, str(tmp_path), str(tmp_path)).validate()
