@@ -185,6 +185,27 @@ def plot_geometry(rows: list[dict[str, Any]], out_dir: Path) -> None:
     plt.close(figure)
 
 
+def plot_renders(out_dir: Path) -> None:
+    """MuJoCo top views of both mazes (``render_mode="rgb_array"``), the ball in a middle free cell."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, len(MAZES), figsize=(3.2 * len(MAZES), 3.4))
+    for ax, (maze_name, env_id) in zip(axes, MAZES.items(), strict=True):
+        env = gym.make(env_id, render_mode="rgb_array")
+        cells = env.unwrapped.start_cells()
+        env.reset(seed=0, options={"reset_cell": cells[len(cells) // 2]})
+        ax.imshow(env.render())
+        ax.set_title(f"{maze_name}: best goal green, deceptive blue, ball orange", fontsize=7)
+        ax.axis("off")
+        env.close()
+    figure.tight_layout()
+    atomic_save(out_dir / "render.png", lambda path: figure.savefig(path, format="png", dpi=130))
+    plt.close(figure)
+
+
 # ----------------------------------------------------------------------------------------------
 # Stage 2: training and per-cell evaluation of one run
 # ----------------------------------------------------------------------------------------------
@@ -394,6 +415,11 @@ def main(argv: list[str] | None = None) -> None:
         if not (args.out / "geometry.csv").is_file():
             rows = measure_geometry(args.out, settings["SMaze"]["gsac"].get("gammas", [SAC_GAMMA] * 2))
             plot_geometry(rows, args.out)
+        if not (args.out / "render.png").is_file():
+            try:
+                plot_renders(args.out)
+            except Exception as error:  # no OpenGL back end for MuJoCo on this machine
+                print(f"render.png skipped: MuJoCo rendering failed ({error})")
         atomic_write_text(args.out / "COMMAND.txt", command + "\n")
         # seed-major order: both algorithms on both mazes get their first seeds before anyone gets a fifth
         for seed in args.seeds:
