@@ -39,6 +39,11 @@ def _env_folder_name(env_id: str) -> str:
     return env_id.replace("/", "-")
 
 
+def _marker(points: np.ndarray) -> str | None:
+    # a curve of one or two points is invisible as a line alone
+    return "o" if len(points) < 3 else None
+
+
 def find_runs(log_folder: str | Path, algo: str, env_id: str) -> list[Path]:
     """
     Run folders of ``algo`` on ``env_id`` in a zoo log folder (``<algo>/<env>_<id>[_<uuid>]``).
@@ -173,7 +178,10 @@ def plot_learning_curves(
             summary = aggregate_evaluations(runs[env, algo])
             if summary is not None:
                 steps, mean, std_error, n_runs = summary
-                eval_axis.plot(steps, mean, color=colors[algo], label=f"{algo} ({n_runs} runs)", linewidth=2)
+                label = f"{algo} ({n_runs} run{'s' if n_runs > 1 else ''})"
+                eval_axis.plot(
+                    steps, mean, color=colors[algo], label=label, linewidth=2, marker=_marker(steps)
+                )
                 eval_axis.fill_between(
                     steps, mean - std_error, mean + std_error, color=colors[algo], alpha=0.25
                 )
@@ -182,7 +190,12 @@ def plot_learning_curves(
                 if run.train_timesteps is not None:
                     label = algo if index == 0 else None
                     train_axis.plot(
-                        run.train_timesteps, run.train_returns, color=colors[algo], alpha=0.7, label=label
+                        run.train_timesteps,
+                        run.train_returns,
+                        color=colors[algo],
+                        alpha=0.7,
+                        label=label,
+                        marker=_marker(run.train_timesteps),
                     )
         eval_axis.set_title(f"{env}: evaluation return")
         train_axis.set_title(f"{env}: training episode return (rolling {episode_window})")
