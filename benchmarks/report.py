@@ -252,7 +252,7 @@ def plot_curves(histories: Histories, path: Path, reps: int) -> None:
         for arm in sorted(histories[env_id], key=_arm_order):
             c = curve(histories[env_id][arm], reps)
             n_min, n_max = int(c["n"].min()), int(c["n"].max())
-            seeds = f"{n_max} seeds" if n_min == n_max else f"{n_min}-{n_max} seeds"
+            seeds = f"{n_max} seed{'s' * (n_max > 1)}" if n_min == n_max else f"{n_min}-{n_max} seeds"
             label = f"{arm} ({seeds}, to {format_steps(int(c['steps'].max()))} steps)"
             color = ARM_COLORS.get(arm)
             ax.plot(c["steps"], c["mean"], label=label, color=color)
