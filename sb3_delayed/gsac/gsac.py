@@ -352,7 +352,10 @@ class GSAC(SAC):
 
             active = self._active_levels(update_index)
             frozen_levels = [level for level in range(n_levels) if not active[level]]
-            critic_loss = level_losses.sum() if not frozen_levels else level_losses[th.tensor(active)].sum()
+            if frozen_levels:
+                critic_loss = level_losses[th.tensor(active, device=level_losses.device)].sum()
+            else:
+                critic_loss = level_losses.sum()
 
             # Optimize the critic (levels not due for an update are kept as they were)
             saved = self._snapshot_levels(self.critic, frozen_levels, self.critic.optimizer)
