@@ -87,7 +87,8 @@ def test_delay_zero_is_sac(ent_coef, n_steps, critic_layout):
         keys.append("train/ent_coef_loss")
     for key in keys:
         assert logged["gsac"][key] == pytest.approx(logged["sac"][key], rel=1e-6, abs=1e-6), key
-    assert logged["gsac"]["train/critic_loss_0"] == pytest.approx(logged["sac"]["train/critic_loss"], rel=1e-6)
+    level_0_loss = logged["gsac"]["train/critic_loss_0"]
+    assert level_0_loss == pytest.approx(logged["sac"]["train/critic_loss"], rel=1e-6)
 
     # gradients of every step: critic (in the stacked layout), actor, entropy coefficient
     assert len(grads["gsac"]["critic"]) == 3
@@ -104,5 +105,6 @@ def test_delay_zero_is_sac(ent_coef, n_steps, critic_layout):
         th.testing.assert_close(actual, expected, rtol=1e-5, atol=1e-6)
     reference = GSAC("MlpPolicy", "Pendulum-v1", delay=0, policy_kwargs=NET, critic_layout=critic_layout)
     reference.critic_target.load_continuous_critic(sac.critic_target)
-    for actual, expected in zip(gsac.critic_target.parameters(), reference.critic_target.parameters(), strict=True):
+    expected_target = reference.critic_target.parameters()
+    for actual, expected in zip(gsac.critic_target.parameters(), expected_target, strict=True):
         th.testing.assert_close(actual, expected, rtol=1e-5, atol=1e-6)
