@@ -113,23 +113,28 @@ def test_plot_aggregation_against_a_direct_computation(tmp_path):
         tmp_path / "gsac" / "Pendulum-v1_1", [10, 20, 30], [[1.0, 3.0], [2.0, 2.0], [5.0, 7.0]], [(-5, 200)]
     )
     write_run(tmp_path / "gsac" / "Pendulum-v1_2", [10, 20], [[0.0, 0.0], [4.0, 6.0]], [(-3, 200), (-1, 200)])
+    write_run(tmp_path / "gsac" / "Pendulum-v1_3", [10, 20], [[10.0, 10.0], [-1.0, 1.0]])
     write_run(tmp_path / "gsac" / "Pendulum-v10_1", [10], [[100.0, 100.0]])  # another env: not mixed in
     write_run(tmp_path / "sac" / "sb3_delayed-SMaze-v0_1_0123abcd-0000-0000-0000-000000000000", [5], [[1.0]])
 
     assert [path.name for path in find_runs(tmp_path, "gsac", "Pendulum-v1")] == [
         "Pendulum-v1_1",
         "Pendulum-v1_2",
+        "Pendulum-v1_3",
     ]
     assert len(find_runs(tmp_path, "sac", "sb3_delayed/SMaze-v0")) == 1
     assert find_envs(tmp_path, ["gsac", "sac"]) == ["Pendulum-v1", "Pendulum-v10", "sb3_delayed-SMaze-v0"]
 
     runs = [load_run(path, episode_window=1) for path in find_runs(tmp_path, "gsac", "Pendulum-v1")]
-    timesteps, mean, std_error, n_runs = aggregate_evaluations(runs)
-    # runs share the first two evaluations; per-run means over episodes: run 1 (2, 2), run 2 (0, 5)
+    timesteps, mean, std_error, median, n_runs = aggregate_evaluations(runs)
+    # runs share the first two evaluations; per-run means over episodes: (2, 2), (0, 5), (10, 0)
     np.testing.assert_array_equal(timesteps, [10, 20])
-    np.testing.assert_allclose(mean, [1.0, 3.5])
-    np.testing.assert_allclose(std_error, [np.std([2.0, 0.0]) / np.sqrt(2), np.std([2.0, 5.0]) / np.sqrt(2)])
-    assert n_runs == 2
+    np.testing.assert_allclose(mean, [4.0, 7.0 / 3.0])
+    np.testing.assert_allclose(
+        std_error, [np.std([2.0, 0.0, 10.0]) / np.sqrt(3), np.std([2.0, 5.0, 0.0]) / np.sqrt(3)]
+    )
+    np.testing.assert_allclose(median, [2.0, 2.0])
+    assert n_runs == 3
     np.testing.assert_array_equal(runs[1].train_timesteps, [200, 400])  # cumulative episode lengths
     np.testing.assert_array_equal(runs[1].train_returns, [-3, -1])
     clipped = load_run(find_runs(tmp_path, "gsac", "Pendulum-v1")[0], max_timesteps=20)

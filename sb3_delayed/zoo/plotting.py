@@ -15,6 +15,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from stable_baselines3.common.monitor import LoadMonitorResultsError, load_results
@@ -111,12 +112,22 @@ def load_run(path: Path, episode_window: int = 10, max_timesteps: int | None = N
     return RunCurves(path, eval_timesteps, eval_returns, train_timesteps, train_returns)
 
 
-def aggregate_evaluations(runs: Sequence[RunCurves]) -> tuple[np.ndarray, np.ndarray, np.ndarray, int] | None:
+class EvaluationSummary(NamedTuple):
+    """Evaluation return over runs, on the evaluations all runs share."""
+
+    timesteps: np.ndarray  # (n_evals,)
+    mean: np.ndarray  # (n_evals,) mean over runs
+    std_error: np.ndarray  # (n_evals,) standard error of that mean
+    median: np.ndarray  # (n_evals,) median over runs
+    n_runs: int
+
+
+def aggregate_evaluations(runs: Sequence[RunCurves]) -> EvaluationSummary | None:
     """
-    Mean and standard error over runs of the evaluation return, on the evaluations all runs share.
+    Mean, standard error and median over runs of the evaluation return, on the evaluations all runs share.
 
     :param runs: curves of the runs of one algorithm on one environment
-    :return: ``(timesteps, mean, standard error, number of runs)``, or ``None`` without evaluations
+    :return: the summary, or ``None`` without evaluations
     """
     curves = [(run.eval_timesteps, run.eval_returns) for run in runs if run.eval_timesteps is not None]
     curves = [(steps, returns) for steps, returns in curves if len(steps) > 0]
@@ -126,7 +137,9 @@ def aggregate_evaluations(runs: Sequence[RunCurves]) -> tuple[np.ndarray, np.nda
     timesteps = curves[0][0][:length]
     returns = np.stack([values[:length] for _, values in curves])  # (n_runs, n_evals)
     std_error = returns.std(axis=0) / np.sqrt(len(curves))
-    return timesteps, returns.mean(axis=0), std_error, len(curves)
+    return EvaluationSummary(
+        timesteps, returns.mean(axis=0), std_error, np.median(returns, axis=0), len(curves)
+    )
 
 
 def plot_learning_curves(
@@ -171,13 +184,14 @@ def plot_learning_curves(
 
     colors = {algo: f"C{index}" for index, algo in enumerate(algos)}
     figure, axes = plt.subplots(len(env_names), 2, figsize=(11, 3.6 * len(env_names)), squeeze=False)
-    print(f"{'env':<28} {'algo':<6} {'runs':>4} {'last eval return (mean +/- s.e.)':>34}")
+    print("last evaluation return over runs:")
+    print(f"{'env':<28} {'algo':<6} {'runs':>4} {'timesteps':>10} {'median':>10} {'mean +/- s.e.':>18}")
     for row, env in enumerate(env_names):
         eval_axis, train_axis = axes[row]
         for algo in algos:
             summary = aggregate_evaluations(runs[env, algo])
             if summary is not None:
-                steps, mean, std_error, n_runs = summary
+                steps, mean, std_error, median, n_runs = summary
                 label = f"{algo} ({n_runs} run{'s' if n_runs > 1 else ''})"
                 eval_axis.plot(
                     steps, mean, color=colors[algo], label=label, linewidth=2, marker=_marker(steps)
@@ -185,7 +199,10 @@ def plot_learning_curves(
                 eval_axis.fill_between(
                     steps, mean - std_error, mean + std_error, color=colors[algo], alpha=0.25
                 )
-                print(f"{env:<28} {algo:<6} {n_runs:>4} {mean[-1]:>24.2f} +/- {std_error[-1]:<8.2f}")
+                print(
+                    f"{env:<28} {algo:<6} {n_runs:>4} {int(steps[-1]):>10} {median[-1]:>10.2f} "
+                    f"{mean[-1]:>10.2f} +/- {std_error[-1]:<8.2f}"
+                )
             for index, run in enumerate(runs[env, algo]):
                 if run.train_timesteps is not None:
                     label = algo if index == 0 else None
