@@ -420,7 +420,11 @@ def main(argv: list[str] | None = None) -> None:
                 plot_renders(args.out)
             except Exception as error:  # no OpenGL back end for MuJoCo on this machine
                 print(f"render.png skipped: MuJoCo rendering failed ({error})")
-        atomic_write_text(args.out / "COMMAND.txt", command + "\n")
+        # every command that trained runs into this folder (workers may run side by side), once each
+        commands_path = args.out / "COMMAND.txt"
+        commands = commands_path.read_text().splitlines() if commands_path.is_file() else []
+        if command not in commands:
+            atomic_write_text(commands_path, "\n".join(commands + [command]) + "\n")
         # seed-major order: both algorithms on both mazes get their first seeds before anyone gets a fifth
         for seed in args.seeds:
             for maze_name in args.mazes:
