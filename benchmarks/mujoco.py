@@ -660,7 +660,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     results_dir.mkdir(parents=True, exist_ok=True)
     command = "python benchmarks/mujoco.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    atomic_write_text(results_dir / "COMMAND_sweep.txt", command + "\n")
+    log_path = results_dir / "COMMAND_sweep.txt"  # every sweep that wrote into this folder, in order
+    previous = log_path.read_text() if log_path.is_file() else ""
+    if not previous.endswith(command + "\n"):
+        atomic_write_text(log_path, previous + command + "\n")
     if not args.no_random_scores:
         ensure_random_scores(results_dir, args.envs)
     for stage in sorted(args.steps):
