@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.signal import lfilter
 
 
 def _as_gammas(gammas: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -76,6 +75,9 @@ class DelayedDiscount:
         table = np.zeros((self.n_levels, horizon))
         if horizon == 0:
             return table
+        # imported here: scipy.signal takes about a second to import, and most users never call phi
+        from scipy.signal import lfilter
+
         # Phi_0(t) = gamma_0^t, by repeated products (the first-order filter of an impulse)
         impulse = np.zeros(horizon)
         impulse[0] = 1.0
