@@ -7,24 +7,22 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-ENV_IDS: dict[str, dict] = {
-    "sb3_delayed/Corridor-v0": {"entry_point": "sb3_delayed.envs.corridor:CorridorEnv", "max_episode_steps": 4000},
-    "sb3_delayed/GridUMaze-v0": {"entry_point": "sb3_delayed.envs.grid_maze:GridUMazeEnv", "max_episode_steps": 4000},
-    "sb3_delayed/GridTMaze-v0": {"entry_point": "sb3_delayed.envs.grid_maze:GridTMazeEnv", "max_episode_steps": 4000},
-    "sb3_delayed/GridRandomMaze-v0": {
-        "entry_point": "sb3_delayed.envs.grid_maze:GridRandomMazeEnv",
-        "max_episode_steps": 4000,
-    },
-    "sb3_delayed/SMaze-v0": {"entry_point": "sb3_delayed.envs.point_maze:SMazeEnv", "max_episode_steps": 100},
-    "sb3_delayed/UMaze-v0": {"entry_point": "sb3_delayed.envs.point_maze:UMazeEnv", "max_episode_steps": 100},
+# id -> (entry point, max_episode_steps)
+ENV_IDS: dict[str, tuple[str, int]] = {
+    "sb3_delayed/Corridor-v0": ("sb3_delayed.envs.corridor:CorridorEnv", 4000),
+    "sb3_delayed/GridUMaze-v0": ("sb3_delayed.envs.grid_maze:GridUMazeEnv", 4000),
+    "sb3_delayed/GridTMaze-v0": ("sb3_delayed.envs.grid_maze:GridTMazeEnv", 4000),
+    "sb3_delayed/GridRandomMaze-v0": ("sb3_delayed.envs.grid_maze:GridRandomMazeEnv", 4000),
+    "sb3_delayed/SMaze-v0": ("sb3_delayed.envs.point_maze:SMazeEnv", 100),
+    "sb3_delayed/UMaze-v0": ("sb3_delayed.envs.point_maze:UMazeEnv", 100),
 }
 
 
 def register_envs() -> None:
     """Register every environment of the package (idempotent)."""
-    for env_id, kwargs in ENV_IDS.items():
+    for env_id, (entry_point, max_episode_steps) in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, **kwargs)
+            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=max_episode_steps)
 
 
 register_envs()
