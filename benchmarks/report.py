@@ -113,29 +113,38 @@ def curve(runs: dict[int, EvalHistory], reps: int) -> dict[str, np.ndarray]:
     }
 
 
+def mean_over_evaluations(history: EvalHistory, budget: int) -> float | None:
+    """Mean of the evaluation returns at every evaluation up to ``budget`` (area under the curve / steps)."""
+    if budget not in history.timesteps:
+        return None
+    return float(
+        np.mean([np.mean(r) for t, r in zip(history.timesteps, history.results, strict=True) if t <= budget])
+    )
+
+
 def per_env_rows(histories: Histories, budgets: list[int], reps: int) -> list[dict]:
+    """
+    Per env and arm: ``mean_return`` (evaluation return at the budget) and ``mean_return_to_budget``
+    (mean of all evaluations up to the budget, a sample-efficiency measure less noisy than one
+    evaluation), each the mean over the seeds that reached the budget, with a bootstrap CI.
+    """
     rows = []
     for budget in budgets:
         for env_id in sorted(histories):
-            for arm in sorted(histories[env_id]):
-                values = [score_at(h, budget) for h in histories[env_id][arm].values()]
-                values = np.array([v for v in values if v is not None])
-                if len(values) == 0:
-                    continue
-                mean, low, high = bootstrap_mean_ci(values, n_resamples=reps)
-                rows.append(
-                    dict(
-                        budget=budget,
-                        scope=env_id,
-                        metric="mean_return",
-                        arm=arm,
-                        n_seeds=len(values),
-                        n_envs=1,
-                        value=mean,
-                        ci_low=low,
-                        ci_high=high,
-                    )
-                )
+            for arm in sorted(histories[env_id], key=_arm_order):
+                for metric, per_run in (
+                    ("mean_return", score_at),
+                    ("mean_return_to_budget", mean_over_evaluations),
+                ):
+                    values = [per_run(h, budget) for h in histories[env_id][arm].values()]
+                    values = np.array([v for v in values if v is not None])
+                    if len(values) == 0:
+                        continue
+                    mean, low, high = bootstrap_mean_ci(values, n_resamples=reps)
+                    rows.append(
+                        dict(budget=budget, scope=env_id, metric=metric, arm=arm, n_seeds=len(values),
+                             n_envs=1, value=mean, ci_low=low, ci_high=high)
+                    )  # fmt: skip
     return rows
 
 
@@ -309,7 +318,7 @@ def plot_aggregate(rows: list[dict], path: Path) -> None:
     ax_iqm.set_ylabel("IQM of normalised score")
     ax_poi.set_ylabel(f"P(arm > {BASELINE})")
     ax_poi.axhline(0.5, color="gray", linestyle="--", linewidth=1)
-    ax_poi.set_ylim(0, 1.1)
+    ax_poi.set_ylim(-0.05, 1.1)
     fig.suptitle("rliable aggregates over envs, 95% stratified-bootstrap CI", fontsize=10)
     _save_figure(fig, path)
     plt.close(fig)
@@ -334,7 +343,7 @@ def summary_markdown(rows: list[dict]) -> str:
     arms = sorted({r["arm"] for r in rows}, key=_arm_order)
     cells: dict[tuple, dict[str, str]] = defaultdict(dict)
     for r in rows:
-        cells[(r["budget"], r["metric"] != "mean_return", r["scope"], r["metric"])][r["arm"]] = (
+        cells[(r["budget"], not r["metric"].startswith("mean_return"), r["scope"], r["metric"])][r["arm"]] = (
             f"{r['value']:.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}] (n={r['n_seeds']})"
         )
     lines = ["| steps | scope | metric | " + " | ".join(arms) + " |", "|---" * (3 + len(arms)) + "|"]
@@ -364,8 +373,9 @@ def make_report(results_dir: str | Path, budgets: list[int] | None = None, reps:
     norm = normalisers(histories, load_random_scores(results_dir))
     rows = per_env_rows(histories, budgets, reps) + aggregate_rows(histories, budgets, norm, reps)
     plot_curves(histories, results_dir / "curves.png", reps)
-    if any(r["metric"] != "mean_return" for r in rows):
-        plot_aggregate([r for r in rows if r["metric"] != "mean_return"], results_dir / "aggregate.png")
+    aggregates = [r for r in rows if not r["metric"].startswith("mean_return")]
+    if aggregates:
+        plot_aggregate(aggregates, results_dir / "aggregate.png")
     write_summary(rows, results_dir / "summary.csv")
     atomic_write_text(results_dir / "summary.md", summary_markdown(rows))
     return rows

@@ -292,6 +292,9 @@ def test_report_statistics_match_an_independent_computation(tmp_path: Path):
     assert r["n_seeds"] == 2 and r["value"] == pytest.approx(expected)
     assert r["ci_low"] <= r["value"] <= r["ci_high"]
     assert row(50_000, "EnvB-v0", "mean_return", "sac")["n_seeds"] == 3
+    r = row(50_000, "EnvA-v0", "mean_return_to_budget", "sac")  # mean of the 10 evaluations up to 50k
+    per_seed = [np.mean([truth[("EnvA-v0", "sac", s, 5_000 * k)] for k in range(1, 11)]) for s in range(4)]
+    assert r["n_seeds"] == 4 and r["value"] == pytest.approx(np.mean(per_seed))
 
     # normalisation: random score -> 0 (EnvA from the file, EnvB the lowest mean seen), best mean seen -> 1
     def normalised(env_id, arm, seed, t):
