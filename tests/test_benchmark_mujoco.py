@@ -227,6 +227,22 @@ def test_killed_run_resumes_without_gap_or_duplicate(tmp_path: Path, tiny_hyperp
     assert (run_dir / "evaluations.csv").stat().st_mtime_ns == stamp
 
 
+def test_local_process_pool_runs_every_job(tmp_path: Path, tiny_hyperparams: Path):
+    results = tmp_path / "results"
+    argv = _argv(results, tiny_hyperparams, "sac", steps=200)
+    argv[argv.index("--seeds") + 1] = "0"
+    argv[argv.index("--seeds") + 2 : argv.index("--seeds") + 2] = ["1"]
+    assert runner.main([*argv, "--workers", "2"]) == 0
+    returns = []
+    for seed in (0, 1):
+        run_dir = _common.run_dir(results, "Pendulum-v1", "sac", seed)
+        history = _common.EvalHistory.load_csv(run_dir / "evaluations.csv")
+        assert history.timesteps == [200]
+        assert json.loads((run_dir / "run.json").read_text())["seeds_used"] == [seed]
+        returns.append(history.results[0])
+    assert returns[0] != returns[1]  # two seeds, two runs
+
+
 # ----------------------------------------------------------------------------------------------
 # Ray launcher
 # ----------------------------------------------------------------------------------------------
