@@ -11,7 +11,7 @@ $(PY):
 # torch first (CPU wheel), then the package with its extras
 $(STAMP): $(PY) setup.cfg pyproject.toml
 	$(PY) -m pip install torch==2.13.0
-	$(PY) -m pip install -e ".[tests,zoo,mujoco,plots]"
+	$(PY) -m pip install -e ".[tests,zoo,mujoco,plots,ray]"
 	touch $(STAMP)
 
 install: $(STAMP)
