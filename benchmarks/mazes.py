@@ -217,11 +217,27 @@ def run_one(
     steps: int,
     hyperparams: dict[str, Any],
     episodes: int,
+    reevaluate: bool = False,
 ) -> dict[str, Any]:
     """Train one model and evaluate it per cell, unless that run already finished with this budget."""
+    from stable_baselines3 import SAC
+
+    from sb3_delayed import GSAC
+
     run_dir = out_dir / "runs" / maze_name / algo / f"seed_{seed}"
     status = read_json(run_dir / "run.json")
+    model_path = out_dir / "models" / maze_name / algo / f"seed_{seed}.zip"
     if status is not None and status.get("steps") == steps and (run_dir / "grid.npz").is_file():
+        if reevaluate and model_path.is_file():
+            # a finished run, evaluated again from its saved model (e.g. after the evaluator gained a grid)
+            model = (SAC if algo == "sac" else GSAC).load(model_path)
+            start = time.perf_counter()
+            evaluation = evaluate_per_cell(
+                model, MAZES[maze_name], episodes_per_cell=episodes, seed=1000 + seed
+            )
+            atomic_save(run_dir / "grid.npz", evaluation.save)
+            status.update(episodes_per_cell=episodes, eval_wall_s=round(time.perf_counter() - start, 1))
+            atomic_write_json(run_dir / "run.json", status)
         return status
     if not claim_run(run_dir):
         return {"steps": steps, "steps_per_s": None, "train_wall_s": None, "busy": True}
@@ -230,7 +246,6 @@ def run_one(
     start = time.perf_counter()
     model.learn(total_timesteps=steps, callback=ProgressPrinter(f"{maze_name} {algo} seed {seed}"))
     train_s = time.perf_counter() - start
-    model_path = out_dir / "models" / maze_name / algo / f"seed_{seed}.zip"
     atomic_save(model_path, model.save)
     start = time.perf_counter()
     evaluation = evaluate_per_cell(model, env_id, episodes_per_cell=episodes, seed=1000 + seed)
@@ -348,6 +363,9 @@ def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, 
                 "mean_return": round(float(np.mean(average.mean_return[free])), 4),
                 "best_share": round(float(np.mean(average.goal_share["best"][free])), 4),
                 "deceptive_share": round(float(np.mean(average.goal_share["deceptive"][free])), 4),
+                "ends_nearer_best_share": round(float(np.mean(average.nearer_share["best"][free])), 4)
+                if "best" in average.nearer_share
+                else "",
                 "no_goal_share": round(
                     float(
                         1 - np.mean(average.goal_share["best"][free] + average.goal_share["deceptive"][free])
@@ -370,7 +388,7 @@ def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, 
         arms = [(algo, runs[(maze_name, algo)]) for algo in ALGOS if (maze_name, algo) in runs]
         if not arms:
             continue
-        figure, axes = plt.subplots(2, len(arms), figsize=(2.6 * len(arms) + 1.2, 7.2), squeeze=False)
+        figure, axes = plt.subplots(3, len(arms), figsize=(2.6 * len(arms) + 1.2, 10.6), squeeze=False)
         for column, (algo, seeds) in enumerate(arms):
             average = PerCellEvaluation.average([grid for _, grid in seeds])
             name = "SAC" if algo == "sac" else "GSAC (D=1)"
@@ -381,10 +399,19 @@ def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, 
                 ax=axes[1, column],
                 quantity="best_share",
                 cmap="RdYlGn",
-                title=f"{name}: share ending at best goal\n{footer}",
+                title=f"{name}: share reaching best goal\n{footer}",
             )
+            if "best" in average.nearer_share:
+                plot_per_cell(
+                    average,
+                    ax=axes[2, column],
+                    quantity="best_nearer_share",
+                    cmap="RdYlGn",
+                    title=f"{name}: share ending nearer\nbest goal (reached or not)",
+                )
         figure.colorbar(image, ax=axes[0, :].tolist(), shrink=0.8)
         figure.colorbar(share, ax=axes[1, :].tolist(), shrink=0.8)
+        figure.colorbar(share, ax=axes[2, :].tolist(), shrink=0.8)
         atomic_save(
             out_dir / f"{maze_name}.png", lambda path, f=figure: f.savefig(path, format="png", dpi=130)
         )
@@ -402,6 +429,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=REPO_ROOT / "results" / "mazes")
     parser.add_argument("--hyperparams-dir", type=Path, default=REPO_ROOT / "zoo_hyperparams")
     parser.add_argument("--summary-only", action="store_true", help="only redraw CSV and figures")
+    parser.add_argument(
+        "--reevaluate", action="store_true", help="re-run the per-cell evaluation of finished runs"
+    )
     args = parser.parse_args(argv)
     command = "python benchmarks/mazes.py " + " ".join(argv if argv is not None else sys.argv[1:])
     start = time.perf_counter()
@@ -437,6 +467,7 @@ def main(argv: list[str] | None = None) -> None:
                         args.steps,
                         settings[maze_name][algo],
                         args.episodes_per_cell,
+                        args.reevaluate,
                     )
                     if status.get("busy"):
                         print(f"{maze_name} {algo} seed {seed}: being trained by another process, skipped")

@@ -42,7 +42,10 @@ class PerCellEvaluation:
     :param maze_map: 0 (free) / 1 (wall) array of the maze
     :param goal_cells: ``{"best": (row, col), "deceptive": (row, col)}``
     :param mean_return: mean undiscounted episode return per start cell
-    :param goal_share: per goal, the share of episodes that ended there
+    :param goal_share: per goal, the share of episodes that reached it
+    :param nearer_share: per goal, the share of episodes whose ball ended nearer (in cells along the
+        maze) to that goal than to the other one (a reached goal counts as nearest); it tells where a
+        policy heads even when it does not arrive within the time limit
     :param episodes_per_cell: episodes run from each cell (per seed, once averaged)
     :param n_seeds: how many evaluations were averaged into this one
     """
@@ -54,6 +57,7 @@ class PerCellEvaluation:
     goal_share: dict[str, np.ndarray]
     episodes_per_cell: int
     n_seeds: int = 1
+    nearer_share: dict[str, np.ndarray] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -74,6 +78,9 @@ class PerCellEvaluation:
             mean_return=self.mean_return,
             best_share=self.goal_share["best"],
             deceptive_share=self.goal_share["deceptive"],
+            **{
+                f"{goal}_nearer_share": self.nearer_share[goal] for goal in GOALS if goal in self.nearer_share
+            },
             episodes_per_cell=self.episodes_per_cell,
             n_seeds=self.n_seeds,
         )
@@ -91,6 +98,9 @@ class PerCellEvaluation:
                 },
                 mean_return=data["mean_return"],
                 goal_share={goal: data[f"{goal}_share"] for goal in GOALS},
+                nearer_share={
+                    goal: data[f"{goal}_nearer_share"] for goal in GOALS if f"{goal}_nearer_share" in data
+                },
                 episodes_per_cell=int(data["episodes_per_cell"]),
                 n_seeds=int(data["n_seeds"]),
             )
@@ -109,6 +119,11 @@ class PerCellEvaluation:
             goal_cells=first.goal_cells,
             mean_return=np.mean([e.mean_return for e in evaluations], axis=0),
             goal_share={goal: np.mean([e.goal_share[goal] for e in evaluations], axis=0) for goal in GOALS},
+            nearer_share={
+                goal: np.mean([e.nearer_share[goal] for e in evaluations], axis=0)
+                for goal in GOALS
+                if all(goal in e.nearer_share for e in evaluations)
+            },
             episodes_per_cell=first.episodes_per_cell,
             n_seeds=sum(e.n_seeds for e in evaluations),
         )
@@ -151,14 +166,30 @@ def evaluate_per_cell(
 
     mean_return = np.full(maze_map.shape, np.nan)
     goal_share = {goal: np.full(maze_map.shape, np.nan) for goal in GOALS}
+    nearer_share = {goal: np.full(maze_map.shape, np.nan) for goal in GOALS}
     for index, cell in enumerate(tqdm(cells, desc=f"per-cell {env_id}", disable=not progress_bar)):
         wrapper.reset_cell = cell
         vec_env.seed(seed + index)
         ends: list[str | None] = []
+        nearest: list[str | None] = []
 
-        def record_goal(local_vars: dict[str, Any], _globals: dict[str, Any], ends: list = ends) -> None:
+        def record_goal(
+            local_vars: dict[str, Any], _globals: dict[str, Any], ends: list = ends, nearest: list = nearest
+        ) -> None:
             if local_vars["done"]:
-                ends.append(local_vars["info"].get("goal"))
+                info = local_vars["info"]
+                ends.append(info.get("goal"))
+                # where the ball stopped: the goal nearer along the maze (the reached one if any)
+                end_cell = tuple(
+                    int(v) for v in maze.maze.cell_xy_to_rowcol(info["terminal_observation"][:2])
+                )
+                distance = {goal: maze.goal_distances[goal][end_cell] for goal in GOALS}
+                if info.get("goal") is not None:
+                    nearest.append(info["goal"])
+                elif distance["best"] != distance["deceptive"]:
+                    nearest.append(min(GOALS, key=lambda goal: distance[goal]))
+                else:
+                    nearest.append(None)
 
         returns, _ = evaluate_policy(
             model,
@@ -171,6 +202,7 @@ def evaluate_per_cell(
         mean_return[cell] = np.mean(returns)
         for goal in GOALS:
             goal_share[goal][cell] = np.mean([end == goal for end in ends])
+            nearer_share[goal][cell] = np.mean([end == goal for end in nearest])
     vec_env.close()
     return PerCellEvaluation(
         env_id=env_id,
@@ -178,6 +210,7 @@ def evaluate_per_cell(
         goal_cells=dict(maze.goal_cells),
         mean_return=mean_return,
         goal_share=goal_share,
+        nearer_share=nearer_share,
         episodes_per_cell=episodes_per_cell,
     )
 
@@ -197,7 +230,8 @@ def plot_per_cell(
 
     :param evaluation: the result of :func:`evaluate_per_cell` (or an average of several)
     :param ax: matplotlib axes to draw on (a new figure if ``None``)
-    :param quantity: ``"mean_return"``, ``"best_share"`` or ``"deceptive_share"``
+    :param quantity: ``"mean_return"``, ``"best_share"``, ``"deceptive_share"``, ``"best_nearer_share"``
+        or ``"deceptive_nearer_share"``
     :param title: axes title
     :param vmin: colour scale minimum
     :param vmax: colour scale maximum
@@ -209,6 +243,7 @@ def plot_per_cell(
     from matplotlib.patches import Rectangle
 
     grids = {"mean_return": evaluation.mean_return, **{f"{g}_share": evaluation.goal_share[g] for g in GOALS}}
+    grids.update({f"{g}_nearer_share": evaluation.nearer_share[g] for g in evaluation.nearer_share})
     if quantity not in grids:
         raise ValueError(f"quantity must be one of {sorted(grids)}, got {quantity!r}")
     values = grids[quantity]

@@ -47,6 +47,7 @@ def test_scripted_policy_reaches_its_goal_from_every_cell(goal, value):
     np.testing.assert_allclose(evaluation.mean_return[cells], value)
     np.testing.assert_allclose(evaluation.goal_share[goal][cells], 1.0)
     np.testing.assert_allclose(evaluation.goal_share[other][cells], 0.0)
+    np.testing.assert_allclose(evaluation.nearer_share[goal][cells], 1.0)
     assert evaluation.goal_cells == {"best": (1, 5), "deceptive": (10, 1)}
 
 
@@ -72,6 +73,27 @@ def test_mixed_outcomes_are_averaged_per_cell():
         assert evaluation.mean_return[cell] == pytest.approx(0.9)
 
 
+class StandStill:
+    def predict(self, observation, state=None, episode_start=None, deterministic=False):
+        return np.zeros((len(observation), 2), dtype=np.float32), state
+
+
+def test_nearer_share_follows_the_maze_distance():
+    """A ball that never moves times out where it started: nearer to whichever goal is fewer cells away."""
+    env_id = "sb3_delayed/UMaze-v0"
+    evaluation = evaluate_per_cell(StandStill(), env_id, episodes_per_cell=1)
+    maze = gym.make(env_id).unwrapped
+    for cell in maze.start_cells():
+        to_best, to_deceptive = (maze.goal_distances[goal][cell] for goal in ("best", "deceptive"))
+        if min(to_best, to_deceptive) == 0:
+            continue  # starts in a goal cell, may start inside the goal
+        assert evaluation.mean_return[cell] == 0.0
+        assert evaluation.nearer_share["best"][cell] == float(to_best < to_deceptive)
+        assert evaluation.nearer_share["deceptive"][cell] == float(to_deceptive < to_best)
+    # U-maze cell (3, 5) is 6 cells from the best goal and 7 from the deceptive one
+    assert evaluation.nearer_share["best"][3, 5] == 1.0 and evaluation.nearer_share["best"][4, 5] == 0.0
+
+
 def test_reproducible_save_load_and_average(tmp_path):
     env_id = "sb3_delayed/UMaze-v0"
     model = SAC("MlpPolicy", gym.make(env_id), policy_kwargs={"net_arch": [8]}, seed=1)
@@ -85,6 +107,7 @@ def test_reproducible_save_load_and_average(tmp_path):
     loaded = PerCellEvaluation.load(path)
     np.testing.assert_array_equal(loaded.mean_return, first.mean_return)
     np.testing.assert_array_equal(loaded.goal_share["deceptive"], first.goal_share["deceptive"])
+    np.testing.assert_array_equal(loaded.nearer_share["best"], first.nearer_share["best"])
     assert loaded.goal_cells == first.goal_cells and loaded.env_id == env_id
 
     shifted = PerCellEvaluation.load(path)
