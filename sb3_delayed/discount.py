@@ -7,22 +7,31 @@ from collections.abc import Sequence
 import numpy as np
 
 
-def _as_gammas(gammas: Sequence[float] | np.ndarray) -> np.ndarray:
+def check_gammas(
+    gammas: Sequence[float] | np.ndarray, n_levels: int | None = None, name: str = "gammas"
+) -> np.ndarray:
+    """Validated float64 copy of discounts, each strictly inside (0, 1); errors name ``name``."""
     try:
         values = np.asarray(gammas, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError) as error:
-        raise ValueError(f"gammas must be a sequence of floats, got {gammas!r}") from error
+        raise ValueError(f"{name} must be a sequence of floats, got {gammas!r}") from error
     if values.size == 0:
-        raise ValueError("gammas must hold at least one discount (delay D needs D+1 gammas)")
-    if not np.all(np.isfinite(values)):
-        raise ValueError(f"gammas must be finite, got {values.tolist()}")
+        raise ValueError(f"{name} must hold at least one discount (delay D needs D+1 gammas)")
+    if n_levels is not None and values.size != n_levels:
+        raise ValueError(f"{name} must have length delay+1 = {n_levels}, got {values.size}")
+    not_finite = np.flatnonzero(~np.isfinite(values))
+    if not_finite.size:
+        raise ValueError(f"{name} must be finite; {name}[{not_finite[0]}] = {values[not_finite[0]]!r}")
     bad = np.flatnonzero((values <= 0.0) | (values >= 1.0))
     if bad.size:
-        raise ValueError(f"gammas must lie strictly inside (0, 1); gammas[{bad[0]}] = {values[bad[0]]!r}")
+        raise ValueError(f"{name} must lie strictly inside (0, 1); {name}[{bad[0]}] = {values[bad[0]]!r}")
     return values
 
 
-def _as_weights(weights: Sequence[float] | np.ndarray | None, n_levels: int) -> np.ndarray:
+def check_weights(
+    weights: Sequence[float] | np.ndarray | None, n_levels: int, name: str = "weights"
+) -> np.ndarray:
+    """Validated float64 weights of length ``n_levels``; ``None`` gives the one-hot ``e_D`` (``L_D``)."""
     if weights is None:
         # the paper's criterion L_D: one-hot on the last level
         one_hot = np.zeros(n_levels)
@@ -31,11 +40,11 @@ def _as_weights(weights: Sequence[float] | np.ndarray | None, n_levels: int) -> 
     try:
         values = np.asarray(weights, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError) as error:
-        raise ValueError(f"weights must be a sequence of floats, got {weights!r}") from error
+        raise ValueError(f"{name} must be a sequence of floats, got {weights!r}") from error
     if values.size != n_levels:
-        raise ValueError(f"weights must have length delay+1 = {n_levels}, got {values.size}")
+        raise ValueError(f"{name} must have length delay+1 = {n_levels}, got {values.size}")
     if not np.all(np.isfinite(values)):
-        raise ValueError(f"weights must be finite, got {values.tolist()}")
+        raise ValueError(f"{name} must be finite, got {values.tolist()}")
     return values
 
 
@@ -52,8 +61,8 @@ class DelayedDiscount:
     def __init__(
         self, gammas: Sequence[float] | np.ndarray, weights: Sequence[float] | np.ndarray | None = None
     ):
-        self.gammas: np.ndarray = _as_gammas(gammas)
-        self.weights: np.ndarray = _as_weights(weights, self.gammas.size)
+        self.gammas: np.ndarray = check_gammas(gammas)
+        self.weights: np.ndarray = check_weights(weights, self.gammas.size)
         self.gammas.setflags(write=False)
         self.weights.setflags(write=False)
 

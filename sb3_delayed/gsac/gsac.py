@@ -18,7 +18,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import polyak_update
 
-from sb3_delayed.discount import DelayedDiscount
+from sb3_delayed.discount import DelayedDiscount, check_gammas, check_weights
 from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer
 from sb3_delayed.gsac.critics import CRITIC_LAYOUTS, VectorizedCritic
 from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
@@ -38,37 +38,15 @@ def _check_int(value: Any, name: str, minimum: int) -> int:
 
 def _check_gammas(gammas: Sequence[float] | None, gamma: float, delay: int) -> list[float]:
     if gammas is None:
-        values = np.full(delay + 1, gamma, dtype=np.float64)
-        name = "gamma"
-    else:
-        try:
-            values = np.asarray(gammas, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError) as error:
-            raise ValueError(f"gammas must be a sequence of floats, got {gammas!r}") from error
-        if values.size != delay + 1:
-            raise ValueError(f"gammas must have length delay+1 = {delay + 1}, got {values.size}")
-        name = "gammas"
-    bad = np.flatnonzero(~np.isfinite(values) | (values <= 0.0) | (values >= 1.0))
-    if bad.size:
-        where = "" if name == "gamma" else f"[{bad[0]}]"
-        raise ValueError(f"{name}{where} must lie strictly inside (0, 1), got {values[bad[0]]!r}")
-    if gammas is not None and gamma != _DEFAULT_GAMMA and gamma != values[0]:
+        return check_gammas([gamma], name="gamma").tolist() * (delay + 1)
+    values = check_gammas(gammas, n_levels=delay + 1)
+    if gamma != _DEFAULT_GAMMA and gamma != values[0]:
         raise ValueError(f"gamma ({gamma}) must be left at its default or equal gammas[0] ({values[0]})")
     return values.tolist()
 
 
 def _check_delay_weights(delay_weights: Sequence[float] | None, delay: int) -> list[float]:
-    if delay_weights is None:
-        # the paper's criterion L_D: one-hot on the last level
-        return [0.0] * delay + [1.0]
-    try:
-        values = np.asarray(delay_weights, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"delay_weights must be a sequence of floats, got {delay_weights!r}") from error
-    if values.size != delay + 1:
-        raise ValueError(f"delay_weights must have length delay+1 = {delay + 1}, got {values.size}")
-    if not np.all(np.isfinite(values)):
-        raise ValueError(f"delay_weights must be finite, got {values.tolist()}")
+    values = check_weights(delay_weights, delay + 1, name="delay_weights")
     if not np.any(values != 0.0):
         raise ValueError("delay_weights must not be all zero (the actor would have no objective)")
     return values.tolist()
