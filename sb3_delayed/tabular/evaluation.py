@@ -28,6 +28,14 @@ EvaluationMethod = Literal["auto", "graph", "sparse"]
 MAX_VALUE = 1e300
 
 
+def check_problem(mdp: TabularMDP, discount: DelayedDiscount) -> None:
+    """``ValueError`` unless ``mdp`` is a ``TabularMDP`` and ``discount`` a ``DelayedDiscount``."""
+    if not isinstance(mdp, TabularMDP):
+        raise ValueError(f"mdp must be a TabularMDP, got {type(mdp).__name__}")
+    if not isinstance(discount, DelayedDiscount):
+        raise ValueError(f"discount must be a DelayedDiscount, got {type(discount).__name__}")
+
+
 def check_value_scale(mdp: TabularMDP, discount: DelayedDiscount) -> float:
     """Bound on ``|Q_d|``: ``max |r| * prod_{i<=d} 1/(1-gamma_i)``; raise ``OverflowError`` when too large."""
     max_reward = float(np.max(np.abs(mdp.rewards)))

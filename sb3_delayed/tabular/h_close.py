@@ -24,7 +24,12 @@ from typing import Literal
 import numpy as np
 
 from sb3_delayed.discount import DelayedDiscount
-from sb3_delayed.tabular.evaluation import EvaluationMethod, check_value_scale, evaluate_state_levels
+from sb3_delayed.tabular.evaluation import (
+    EvaluationMethod,
+    check_problem,
+    check_value_scale,
+    evaluate_state_levels,
+)
 from sb3_delayed.tabular.mdp import TabularMDP
 from sb3_delayed.tabular.policy_iteration import DEFAULT_RTOL, geometric_optimal_policy
 
@@ -68,10 +73,7 @@ class HCloseControl:
         rtol: float = DEFAULT_RTOL,
         method: EvaluationMethod = "auto",
     ):
-        if not isinstance(mdp, TabularMDP):
-            raise ValueError(f"mdp must be a TabularMDP, got {type(mdp).__name__}")
-        if not isinstance(discount, DelayedDiscount):
-            raise ValueError(f"discount must be a DelayedDiscount, got {type(discount).__name__}")
+        check_problem(mdp, discount)
         if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 0:
             raise ValueError(f"horizon must be an integer >= 0, got {horizon!r}")
         if tail not in ("exact", "scaled"):

@@ -17,6 +17,7 @@ from sb3_delayed.discount import DelayedDiscount
 from sb3_delayed.tabular.evaluation import (
     EvaluationMethod,
     check_finite_values,
+    check_problem,
     check_value_scale,
     evaluate_levels,
     q_from_state_levels,
@@ -93,10 +94,7 @@ class DelayedPolicyIteration:
         rtol: float = DEFAULT_RTOL,
         method: EvaluationMethod = "auto",
     ):
-        if not isinstance(mdp, TabularMDP):
-            raise ValueError(f"mdp must be a TabularMDP, got {type(mdp).__name__}")
-        if not isinstance(discount, DelayedDiscount):
-            raise ValueError(f"discount must be a DelayedDiscount, got {type(discount).__name__}")
+        check_problem(mdp, discount)
         if isinstance(init, str):
             if init not in ("geometric", "random"):
                 raise ValueError(f"init must be 'geometric', 'random' or an array of actions, got {init!r}")
