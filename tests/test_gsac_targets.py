@@ -155,7 +155,7 @@ def test_three_step_targets_with_termination(delay, gammas, normalize):
 
 @pytest.mark.parametrize("layout", ["separate", "shared"])
 def test_every_level_target_moves(layout):
-    """SPEC errata 6: each level's Polyak target follows its own online critic."""
+    """Each level's Polyak target follows its own online critic."""
     model = make_model(2, [0.9, 0.8, 0.7], True, layout, learning_starts=0, batch_size=8, tau=0.1)
     model.learn(20)  # fills the buffer and trains
     before = [p.detach().clone() for p in model.critic_target.parameters()]

@@ -64,7 +64,7 @@ def test_mujoco_entries_start_from_the_zoo_sac_settings():
 
 
 def test_paper_entries_follow_the_paper_table():
-    # SPEC errata 3-4: one hidden layer of 256, fixed entropy 0.2, tau 0.05, lr 3e-4, batch 256, gamma 0.99
+    # the paper's table: one hidden layer of 256, fixed entropy 0.2, tau 0.05, lr 3e-4, batch 256, gamma 0.99
     for algo in ("gsac", "sac"):
         for env_id, entry in load(f"paper/{algo}.yml").items():
             assert eval(entry["policy_kwargs"]) == {"net_arch": [256]}, env_id

@@ -1,6 +1,7 @@
 """Delayed n-step replay: exact multi-level n-step targets from the ordinary replay storage.
 
-Shift identity (SPEC sections 3 and 4). For the criterion ``e_d`` (level d) and a window of k steps,
+Shift identity (the n-step form of the level Bellman equations). For the criterion ``e_d`` (level d)
+and a window of k steps,
 
     Q_d(s_0, a_0) = sum_{t<k} Phi_d(t) r_t + (1 - terminated_k) * sum_{i<=d} (Gamma^k)[i, d] * V_i(s_k)
 

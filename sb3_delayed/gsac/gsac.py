@@ -1,4 +1,4 @@
-"""GSAC: Soft Actor-Critic for delayed geometric discounts (Algorithm 1 of the paper, SPEC section 3)."""
+"""GSAC: Soft Actor-Critic for delayed geometric discounts (Algorithm 1 of the paper)."""
 
 from __future__ import annotations
 
@@ -357,7 +357,7 @@ class GSAC(SAC):
             actor_loss.backward()
             self.actor.optimizer.step()
 
-            # Update target networks (every level has its own Polyak target, SPEC errata 6)
+            # Update target networks (every level has its own Polyak target, updated)
             if gradient_step % self.target_update_interval == 0:
                 saved = self._snapshot_levels(self.critic_target, frozen_levels, None)
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
