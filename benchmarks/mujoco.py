@@ -362,6 +362,13 @@ def run_job(job: Job) -> dict[str, Any]:
     else:
         ckpt_path, state = checkpoint
         history = EvalHistory.from_dict(state["evaluations"])
+        if state["timesteps"] >= job.n_timesteps:  # already there (its run.json lagged): publish, no resume
+            out_dir.mkdir(parents=True, exist_ok=True)
+            history.save_csv(out_dir / "evaluations.csv")
+            info.update(env_id=job.env_id, arm=job.arm, seed=job.seed, timesteps=int(state["timesteps"]))
+            info.update(status="done", wall_time_s=state["wall_time_s"])
+            atomic_write_json(info_path, info)
+            return {**info, "skipped": True, "evaluations": history.to_dict()}
         wall_offset, resumes = float(state["wall_time_s"]), int(state.get("resumes", 0)) + 1
         trained_agent = str(ckpt_path / "model.zip")
     seed = job.seed + RESUME_SEED_STRIDE * resumes
