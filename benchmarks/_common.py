@@ -45,21 +45,6 @@ HISTORY_COLUMNS = (
 )
 
 
-def patch_mujoco_version() -> None:
-    """
-    MuJoCo 4 no longer exports ``mujoco.__version__`` at the top level, which gymnasium's MuJoCo envs
-    read on import; copy it from ``mujoco._version`` when it is missing (no-op otherwise).
-    """
-    try:
-        import mujoco
-    except ImportError:  # no MuJoCo: the non-MuJoCo envs still run
-        return
-    if not hasattr(mujoco, "__version__"):
-        from mujoco import _version
-
-        mujoco.__version__ = _version.__version__
-
-
 # ----------------------------------------------------------------------------------------------
 # Atomic writes
 # ----------------------------------------------------------------------------------------------

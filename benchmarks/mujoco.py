@@ -51,7 +51,6 @@ from benchmarks._common import (  # noqa: E402
     atomic_write_text,
     checkpoint_root,
     load_replay_buffer,
-    patch_mujoco_version,
     read_json,
     run_dir,
     save_replay_buffer,
@@ -342,7 +341,6 @@ def run_job(job: Job) -> dict[str, Any]:
     import torch as th
 
     th.set_num_threads(job.n_threads)
-    patch_mujoco_version()
     register_zoo_algorithms()
     algo, config, overrides, differences = arm_hyperparams(job)
     if differences:
@@ -456,7 +454,6 @@ def random_policy_score(env_id: str, n_episodes: int = 10, seed: int = 0) -> flo
     """Mean return of the uniform random policy (the 0 of the normalised scores)."""
     import gymnasium as gym
 
-    patch_mujoco_version()
     env = gym.make(env_id)
     env.action_space.seed(seed)
     returns = []
