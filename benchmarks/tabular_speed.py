@@ -46,39 +46,48 @@ def random_start(n_states: int, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).integers(2, size=n_states)
 
 
+def solve_row(mdp, goals, discount, start, case: str, method: str, seed: int) -> dict:
+    """One timed DelayedPolicyIteration solve, as a row of speed.csv."""
+    solver_method = "sparse" if method == SPARSE else "auto"
+    solver = DelayedPolicyIteration(mdp, discount, init=start, method=solver_method)
+    result, seconds = timed(solver.solve)
+    return policy_row(mdp, goals, case, method, seed, seconds, result.n_iter, result.converged, result.policy)
+
+
+def policy_row(
+    mdp,
+    goals,
+    case: str,
+    method: str,
+    seed: int,
+    seconds: float,
+    n_iter: int,
+    converged: bool,
+    policy: np.ndarray,
+) -> dict:
+    return dict(
+        case=case,
+        method=method,
+        seed=seed,
+        seconds=seconds,
+        n_iter=n_iter,
+        converged=converged,
+        success=success_rate(mdp, policy, goals),
+        policy=policy,
+    )
+
+
 def delayed_speed(mdp, goals, seeds: list[int], sparse_seeds: list[int]) -> list[dict]:
     """D = 5, gamma = 0.999: graph (incremental) vs sparse LU per level per step."""
     discount = DelayedDiscount([0.999] * 6)
-    rows = []
-    for seed in tqdm(seeds, desc="D=5 graph"):
-        result, seconds = timed(DelayedPolicyIteration(mdp, discount, init=random_start(2000, seed)).solve)
-        rows.append(
-            dict(
-                case=D5,
-                method=GRAPH,
-                seed=seed,
-                seconds=seconds,
-                n_iter=result.n_iter,
-                converged=result.converged,
-                success=success_rate(mdp, result.policy, goals),
-                policy=result.policy,
-            )
-        )
-    for seed in tqdm(sparse_seeds, desc="D=5 sparse"):
-        solver = DelayedPolicyIteration(mdp, discount, init=random_start(2000, seed), method="sparse")
-        result, seconds = timed(solver.solve)
-        rows.append(
-            dict(
-                case=D5,
-                method=SPARSE,
-                seed=seed,
-                seconds=seconds,
-                n_iter=result.n_iter,
-                converged=result.converged,
-                success=success_rate(mdp, result.policy, goals),
-                policy=result.policy,
-            )
-        )
+    rows = [
+        solve_row(mdp, goals, discount, random_start(2000, seed), D5, GRAPH, seed)
+        for seed in tqdm(seeds, desc="D=5 graph")
+    ]
+    rows += [
+        solve_row(mdp, goals, discount, random_start(2000, seed), D5, SPARSE, seed)
+        for seed in tqdm(sparse_seeds, desc="D=5 sparse")
+    ]
     return rows
 
 
@@ -87,34 +96,11 @@ def geometric_speed(mdp, goals, seeds: list[int], with_mdptoolbox: bool) -> list
     discount = DelayedDiscount([0.999])
     start = random_start(2000, seeds[0])
     start[[0, -1]] = 0  # absorbing ends: both actions tie; pymdptoolbox picks action 0 there
-    rows = []
-    for repeat in tqdm(range(len(seeds)), desc="D=0 graph"):
-        result, seconds = timed(DelayedPolicyIteration(mdp, discount, init=start).solve)
-        rows.append(
-            dict(
-                case=D0,
-                method=GRAPH,
-                seed=repeat,
-                seconds=seconds,
-                n_iter=result.n_iter,
-                converged=result.converged,
-                success=success_rate(mdp, result.policy, goals),
-                policy=result.policy,
-            )
-        )
-    result, seconds = timed(DelayedPolicyIteration(mdp, discount, init=start, method="sparse").solve)
-    rows.append(
-        dict(
-            case=D0,
-            method=SPARSE,
-            seed=0,
-            seconds=seconds,
-            n_iter=result.n_iter,
-            converged=result.converged,
-            success=success_rate(mdp, result.policy, goals),
-            policy=result.policy,
-        )
-    )
+    rows = [
+        solve_row(mdp, goals, discount, start, D0, GRAPH, repeat)
+        for repeat in tqdm(range(len(seeds)), desc="D=0 graph")
+    ]
+    rows.append(solve_row(mdp, goals, discount, start, D0, SPARSE, 0))
     if with_mdptoolbox:
         from mdptoolbox.mdp import PolicyIteration
 
@@ -123,18 +109,7 @@ def geometric_speed(mdp, goals, seeds: list[int], with_mdptoolbox: bool) -> list
         reference = PolicyIteration(dense, mdp.rewards, 0.999, policy0=start, max_iter=100_000)
         _, seconds = timed(reference.run)
         policy = np.asarray(reference.policy)
-        rows.append(
-            dict(
-                case=D0,
-                method=MDPTOOLBOX,
-                seed=0,
-                seconds=seconds,
-                n_iter=reference.iter,
-                converged=True,
-                success=success_rate(mdp, policy, goals),
-                policy=policy,
-            )
-        )
+        rows.append(policy_row(mdp, goals, D0, MDPTOOLBOX, 0, seconds, reference.iter, True, policy))
     return rows
 
 
