@@ -4,6 +4,7 @@ import warnings
 
 import numpy as np
 import pytest
+from random_mdps import random_transitions
 
 from sb3_delayed import DelayedDiscount
 from sb3_delayed.tabular import DelayedPolicyIteration, TabularMDP, evaluate_levels, geometric_optimal_policy
@@ -11,13 +12,7 @@ from sb3_delayed.tabular import DelayedPolicyIteration, TabularMDP, evaluate_lev
 
 def random_mdp(seed, n_states=8, n_actions=3, deterministic=False):
     rng = np.random.default_rng(seed)
-    if deterministic:
-        transitions = np.zeros((n_states, n_actions, n_states))
-        successors = rng.integers(n_states, size=(n_states, n_actions))
-        transitions[np.arange(n_states)[:, None], np.arange(n_actions)[None, :], successors] = 1.0
-    else:
-        transitions = rng.random((n_states, n_actions, n_states)) ** 3
-        transitions /= transitions.sum(axis=2, keepdims=True)
+    transitions = random_transitions(rng, n_states, n_actions, deterministic)
     return TabularMDP(transitions, rng.normal(size=(n_states, n_actions)))
 
 

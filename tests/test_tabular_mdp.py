@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from random_mdps import random_transitions
 
 from sb3_delayed import DelayedDiscount
 from sb3_delayed.tabular import (
@@ -18,13 +19,7 @@ from sb3_delayed.tabular import (
 
 def random_mdp(seed, n_states=6, n_actions=3, deterministic=False):
     rng = np.random.default_rng(seed)
-    if deterministic:
-        transitions = np.zeros((n_states, n_actions, n_states))
-        successors = rng.integers(n_states, size=(n_states, n_actions))
-        transitions[np.arange(n_states)[:, None], np.arange(n_actions)[None, :], successors] = 1.0
-    else:
-        transitions = rng.random((n_states, n_actions, n_states)) ** 3
-        transitions /= transitions.sum(axis=2, keepdims=True)
+    transitions = random_transitions(rng, n_states, n_actions, deterministic)
     rewards = rng.normal(size=(n_states, n_actions))
     initial = rng.random(n_states)
     return TabularMDP(transitions, rewards, initial / initial.sum())
