@@ -29,6 +29,14 @@ ARMS: dict[str, tuple[str, int | None]] = {
     "sac": ("sac", None),
     "gsac_d1": ("gsac", 1),
     "gsac_d2": ("gsac", 2),
+    "gsac_d1_mass": ("gsac", 1),
+    "gsac_d2_mass": ("gsac", 2),
+}
+#: GSAC arguments an arm sets on top of the shared hyperparameters (the ``_mass`` arms: the actor's
+#: entropy weighed per unit of criterion mass, see ``GSAC(entropy_scale=...)``).
+ARM_OPTIONS: dict[str, dict[str, object]] = {
+    "gsac_d1_mass": {"entropy_scale": "mass"},
+    "gsac_d2_mass": {"entropy_scale": "mass"},
 }
 
 DEFAULT_ENVS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")

@@ -47,7 +47,15 @@ from sb3_delayed.evaluation import GOALS, PerCellEvaluation, evaluate_per_cell, 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 MAZES = {"SMaze": "sb3_delayed/SMaze-v0", "UMaze": "sb3_delayed/UMaze-v0"}
 ALGOS = ("sac", "gsac")
-DELAY_KEYS = ("delay", "gammas", "delay_weights", "delayed_update_ratio", "critic_layout", "normalize_levels")
+DELAY_KEYS = (
+    "delay",
+    "gammas",
+    "delay_weights",
+    "delayed_update_ratio",
+    "critic_layout",
+    "normalize_levels",
+    "entropy_scale",
+)
 SAC_GAMMA = 0.99
 
 

@@ -44,6 +44,7 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from benchmarks._common import (  # noqa: E402
+    ARM_OPTIONS,
     ARMS,
     DEFAULT_ENVS,
     EvalHistory,
@@ -62,7 +63,8 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 RESUME_SEED_STRIDE = 1_000_003
 #: Keys that may differ between ``sac.yml`` and ``gsac.yml`` for the same env (they only exist for GSAC).
 GSAC_ONLY_KEYS = frozenset(
-    {"delay", "gammas", "delay_weights", "delayed_update_ratio", "critic_layout", "normalize_levels"}
+    {"delay", "gammas", "delay_weights", "delayed_update_ratio", "critic_layout", "normalize_levels",
+     "entropy_scale"}
 )
 
 
@@ -148,7 +150,7 @@ def arm_hyperparams(job: Job) -> tuple[str, Path, dict[str, Any], dict[str, Any]
     config = hyperparams_dir / f"{algo}.yml"
     if not config.is_file():
         raise ValueError(f"hyperparams_dir {hyperparams_dir} has no {config.name}")
-    overrides = dict(job.overrides)
+    overrides = {**ARM_OPTIONS.get(job.arm, {}), **job.overrides}
     if delay is not None:
         overrides["delay"] = delay
         gammas = load_env_hyperparams(config, job.env_id).get("gammas")

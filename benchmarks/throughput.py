@@ -37,9 +37,11 @@ from tqdm import tqdm  # noqa: E402
 
 from sb3_delayed import GSAC  # noqa: E402
 
-# name -> GSAC arguments (None: SB3's SAC)
+# name -> GSAC arguments (None: SB3's SAC). GSAC's Adam runs fused by default; "SAC fused" gives
+# stock SAC the same optimizer option, to show how much of a ratio that option explains.
 ALGORITHMS: dict[str, dict | None] = {
     "SAC": None,
+    "SAC fused": None,
     "GSAC d0": dict(delay=0),
     "GSAC d1 separate": dict(delay=1, critic_layout="separate"),
     "GSAC d1 shared": dict(delay=1, critic_layout="shared"),
@@ -62,6 +64,8 @@ def make_model(name: str, env_id: str, learning_starts: int, buffer_size: int, s
     )
     options = ALGORITHMS[name]
     if options is None:
+        if name == "SAC fused":
+            common["policy_kwargs"] = {**common["policy_kwargs"], "optimizer_kwargs": {"fused": True}}
         return SAC("MlpPolicy", env_id, **common)
     return GSAC("MlpPolicy", env_id, **options, **common)
 
@@ -99,6 +103,8 @@ def main() -> None:
     parser.add_argument("--learning-starts", type=int, default=300)
     parser.add_argument("--buffer-size", type=int, default=1_000_000)
     parser.add_argument("--out", default="results/throughput")
+    parser.add_argument("--note", default="the machine was shared with other jobs",
+                        help="what else ran on the machine, written to COMMAND.txt")
     parser.add_argument("--memory-child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.memory_child is not None:
@@ -136,9 +142,9 @@ def main() -> None:
         writer.writeheader()
         writer.writerows(memory_rows)
     with open(os.path.join(args.out, "COMMAND.txt"), "w") as file:
-        file.write(f"python {' '.join(sys.argv)}\n")
-        file.write(f"torch threads: {th.get_num_threads()}; CPU count: {os.cpu_count()}; "
-                   "the machine was shared with other jobs\n")
+        command = " ".join(arg if " " not in arg else repr(arg) for arg in sys.argv)
+        file.write(f"python {command}\n")
+        file.write(f"torch threads: {th.get_num_threads()}; CPU count: {os.cpu_count()}; {args.note}\n")
 
     def ratio(env_id: str, name: str, key: str) -> float:
         per_round = []

@@ -27,6 +27,8 @@ SMALL = dict(learning_starts=10, batch_size=8, policy_kwargs={"net_arch": [8]}, 
         (dict(n_steps=0), "n_steps"),
         (dict(critic_layout="stacked"), "critic_layout"),
         (dict(normalize_levels="yes"), "normalize_levels"),
+        (dict(entropy_scale="per_step"), "entropy_scale"),
+        (dict(delay=1, delay_weights=[1.0, -1.0], entropy_scale="mass"), "entropy_scale"),
         (dict(policy_kwargs={"n_levels": 5}), "n_levels"),
     ],
 )

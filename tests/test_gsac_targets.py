@@ -190,3 +190,38 @@ def test_delayed_update_ratio():
                     for (p, i), old in zip(critic.level_slices(level), snapshots[name][level], strict=True)
                 )
                 assert changed == due, (name, update_index, level)
+
+
+def _actor_loss_after_one_update(entropy_scale: str, delay: int, **kwargs) -> float:
+    model = GSAC(
+        "MlpPolicy", "Pendulum-v1", delay=delay, entropy_scale=entropy_scale, ent_coef=0.0,
+        learning_starts=10_000, batch_size=32, policy_kwargs={"net_arch": [16]}, seed=5, **kwargs
+    )
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    model.learn(200)  # fills the buffer only
+    th.manual_seed(0)
+    model.replay_buffer.sample = _fixed_sampler(model.replay_buffer.sample)
+    model.train(gradient_steps=1, batch_size=32)
+    return model.logger.name_to_value["train/actor_loss"]
+
+
+def _fixed_sampler(sample):
+    def fixed(batch_size, env=None):
+        np.random.seed(0)
+        return sample(batch_size, env=env)
+
+    return fixed
+
+
+def test_mass_entropy_scale_divides_the_actor_values_by_the_criterion_mass():
+    # M = sum_d w_d prod_{1<=i<=d} 1/(1-gamma_i) = 0.5 * 1 + 1.0 * 1/(1-0.8) = 5.5
+    kwargs = dict(gammas=[0.9, 0.8], delay_weights=[0.5, 1.0])
+    step = _actor_loss_after_one_update("step", 1, **kwargs)
+    mass = _actor_loss_after_one_update("mass", 1, **kwargs)
+    # with alpha = 0 the actor loss is -E[sum_d w_d min_j Q_dj] / M, the critics being the same
+    assert mass == pytest.approx(step / 5.5, rel=1e-5)
+    assert step != pytest.approx(mass, rel=1e-3)
+
+
+def test_mass_entropy_scale_is_sac_at_delay_zero():
+    assert _actor_loss_after_one_update("mass", 0) == pytest.approx(_actor_loss_after_one_update("step", 0))

@@ -16,6 +16,7 @@ SMALL = dict(learning_starts=30, batch_size=16, policy_kwargs={"net_arch": [16]}
     [
         dict(delay=2, gammas=[0.9, 0.8, 0.7], critic_layout="separate", ent_coef="auto"),
         dict(delay=1, critic_layout="shared", delay_weights=[0.3, 0.7], normalize_levels=False, ent_coef=0.1,
+             entropy_scale="mass",
              n_steps=3, delayed_update_ratio=2),
     ],
 )
@@ -30,7 +31,7 @@ def test_round_trip(tmp_path, kwargs):
     loaded = GSAC.load(tmp_path / "gsac.zip", env=make_vec_env("Pendulum-v1", n_envs=1))
     loaded_actions, _ = loaded.predict(observations, deterministic=True)
     np.testing.assert_array_equal(loaded_actions, actions)
-    options = ("delay", "gammas", "delay_weights", "critic_layout", "normalize_levels")
+    options = ("delay", "gammas", "delay_weights", "critic_layout", "normalize_levels", "entropy_scale")
     for name in (*options, "delayed_update_ratio", "n_steps"):
         assert getattr(loaded, name) == getattr(model, name), name
     saved_state, restored_state = model.policy.state_dict(), loaded.policy.state_dict()

@@ -52,6 +52,10 @@ def _check_delay_weights(delay_weights: Sequence[float] | None, delay: int) -> l
     return values.tolist()
 
 
+#: Weight of the actor's entropy term: per step of reward (the paper) or per unit of criterion mass.
+ENTROPY_SCALES = ("step", "mass")
+
+
 class GSAC(SAC):
     """
     Generalised Soft Actor-Critic (GSAC) for the delayed geometric discount
@@ -76,6 +80,12 @@ class GSAC(SAC):
     :param normalize_levels: Train the rescaled values ``q_d = Q_d * prod_{1<=i<=d} (1 - gamma_i)``, which
         keeps every level at the scale of level 0 (SAC's critic, ``r / (1 - gamma_0)``) instead of growing
         ``1 / (1 - gamma_d)`` times per level; targets and the actor use the values ``Q_d`` themselves.
+    :param entropy_scale: Weight of the actor's entropy term against the criterion ``sum_d w_d Q_d``.
+        ``"step"`` (the paper): ``alpha``, as for one step of reward, so the actor's temperature relative to
+        the values falls by ``1 / (1 - gamma_d)`` per level. ``"mass"``: ``alpha`` times the criterion's
+        weight mass relative to level 0, ``M = sum_d w_d prod_{1<=i<=d} 1 / (1 - gamma_i)`` (the actor
+        maximises ``sum_d w_d Q_d / M - alpha * log pi``), i.e. SAC's trade-off between reward and entropy
+        per unit of discount mass. The critics' targets are the same for both. ``delay=0``: no difference.
     :param n_steps: Window length of the exact delayed n-step targets (``DelayedNStepReplayBuffer``);
         not supported with dict observations.
 
@@ -101,6 +111,7 @@ class GSAC(SAC):
         delayed_update_ratio: int = 1,
         critic_layout: str = "separate",
         normalize_levels: bool = True,
+        entropy_scale: str = "step",
         learning_rate: float | Schedule = 3e-4,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
@@ -138,6 +149,9 @@ class GSAC(SAC):
         if not isinstance(normalize_levels, (bool, np.bool_)):
             raise ValueError(f"normalize_levels must be a bool, got {normalize_levels!r}")
         self.normalize_levels = bool(normalize_levels)
+        if entropy_scale not in ENTROPY_SCALES:
+            raise ValueError(f"entropy_scale must be one of {ENTROPY_SCALES}, got {entropy_scale!r}")
+        self.entropy_scale = entropy_scale
         _check_int(n_steps, "n_steps", 1)
         try:
             super().__init__(
@@ -218,6 +232,16 @@ class GSAC(SAC):
         self._level_scales = as_tensor(scales)
         self._delay_weights = as_tensor(self.delay_weights)
         self._actor_levels = [level for level, weight in enumerate(self.delay_weights) if weight != 0.0]
+        # "mass": the actor maximises sum_d w_d Q_d / M - alpha log pi, with the criterion's relative
+        # mass M = sum_d w_d m_d / m_0 and the level masses m_d = sum_t Phi_d(t) = prod_{i<=d} 1/(1-gamma_i)
+        level_masses = np.cumprod(1.0 / (1.0 - np.asarray(self.gammas))) * (1.0 - self.gammas[0])
+        criterion_mass = float(np.dot(self.delay_weights, level_masses))
+        if self.entropy_scale == "mass" and criterion_mass <= 0.0:
+            raise ValueError(
+                f"entropy_scale='mass' needs a positive criterion mass sum_d w_d m_d, got {criterion_mass} "
+                f"for delay_weights={self.delay_weights}"
+            )
+        self._actor_value_scale = 1.0 / criterion_mass if self.entropy_scale == "mass" else 1.0
 
     def _level_terms(self, replay_data: Any) -> tuple[th.Tensor, th.Tensor]:
         """Per-level rewards ``(B, D+1)`` and bootstrap weights ``(B or 1, D+1, D+1)`` of a batch."""
@@ -347,7 +371,8 @@ class GSAC(SAC):
                 replay_data.observations, actions_pi, levels=self._actor_levels, detach_weights=True
             )
             min_qf_pi = q_values_pi.min(dim=1).values / scales[self._actor_levels, None]
-            weighted_q_pi = self._delay_weights[self._actor_levels] @ min_qf_pi
+            weighted_q_pi = self._delay_weights[self._actor_levels] @ min_qf_pi * self._actor_value_scale
+            # ("mass": divided by the criterion's relative mass M, so alpha weighs entropy as in SAC)
             actor_loss = (ent_coef * log_prob - weighted_q_pi.reshape(-1, 1)).mean()
             actor_loss_value = actor_loss.item()
             self._raise_if_not_finite("the actor loss", actor_loss_value, update_index)
@@ -399,5 +424,12 @@ class GSAC(SAC):
 
     def _excluded_save_params(self) -> list[str]:
         # tensors and objects rebuilt by _setup_model from delay, gammas and delay_weights
-        rebuilt = ["discount", "_gamma_matrix", "_level_scales", "_delay_weights", "_actor_levels"]
+        rebuilt = [
+            "discount",
+            "_gamma_matrix",
+            "_level_scales",
+            "_delay_weights",
+            "_actor_levels",
+            "_actor_value_scale",
+        ]
         return [*super()._excluded_save_params(), *rebuilt]

@@ -23,7 +23,8 @@ class GSACPolicy(SACPolicy):
     """
     Policy class (actor and multi-level critic) for GSAC.
 
-    Same arguments as SB3's ``SACPolicy`` plus:
+    Same arguments as SB3's ``SACPolicy`` plus the ones below. Adam (the default ``optimizer_class``)
+    runs fused (``optimizer_kwargs={"fused": True}``) unless ``optimizer_kwargs`` are given.
 
     :param n_levels: Number of critic levels ``D + 1`` (set by GSAC from its ``delay``)
     :param critic_layout: ``"separate"`` (one network per level and head, as in the paper) or
@@ -54,6 +55,9 @@ class GSACPolicy(SACPolicy):
         n_levels: int = 2,
         critic_layout: str = "separate",
     ):
+        if optimizer_kwargs is None and optimizer_class in (th.optim.Adam, th.optim.AdamW):
+            # the same Adam update, as one fused kernel per step over the stacked level weights
+            optimizer_kwargs = {"fused": True}
         # set before SACPolicy.__init__, which builds the critic through make_critic
         self.n_levels = n_levels
         self.critic_layout = critic_layout
