@@ -46,7 +46,11 @@ from sb3_delayed.evaluation import GOALS, PerCellEvaluation, evaluate_per_cell, 
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 MAZES = {"SMaze": "sb3_delayed/SMaze-v0", "UMaze": "sb3_delayed/UMaze-v0"}
-ALGOS = ("sac", "gsac")
+ALGOS = ("sac", "gsac", "gsac_mass")
+#: GSAC arguments an algorithm sets on top of gsac.yml's entry (gsac_mass: the actor's entropy weighed
+#: per unit of criterion mass, ``GSAC(entropy_scale="mass")``; not part of the default sweep)
+ALGO_OPTIONS: dict[str, dict[str, Any]] = {"gsac_mass": {"entropy_scale": "mass"}}
+ALGO_NAMES = {"sac": "SAC", "gsac": "GSAC (D=1)", "gsac_mass": "GSAC (D=1, mass)"}
 DELAY_KEYS = (
     "delay",
     "gammas",
@@ -77,12 +81,14 @@ def load_hyperparams(algo: str, env_id: str, hyperparams_dir: Path) -> dict[str,
 
 def checked_hyperparams(env_id: str, hyperparams_dir: Path) -> dict[str, dict[str, Any]]:
     """SAC's and GSAC's settings for ``env_id``; ``ValueError`` unless they differ only by the delay."""
-    settings = {algo: load_hyperparams(algo, env_id, hyperparams_dir) for algo in ALGOS}
+    settings = {algo: load_hyperparams(algo, env_id, hyperparams_dir) for algo in ("sac", "gsac")}
     common = {algo: {k: v for k, v in hp.items() if k not in DELAY_KEYS} for algo, hp in settings.items()}
     if common["sac"] != common["gsac"]:
         raise ValueError(f"SAC and GSAC hyperparameters of {env_id} differ beyond the delay: {common}")
     if settings["gsac"].get("delay", 1) != 1:
         raise ValueError(f"this benchmark compares GSAC with delay 1, got {settings['gsac']['delay']}")
+    for algo, options in ALGO_OPTIONS.items():
+        settings[algo] = {**settings["gsac"], **options}
     return settings
 
 
@@ -399,7 +405,7 @@ def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, 
         figure, axes = plt.subplots(3, len(arms), figsize=(2.6 * len(arms) + 1.2, 10.6), squeeze=False)
         for column, (algo, seeds) in enumerate(arms):
             average = PerCellEvaluation.average([grid for _, grid in seeds])
-            name = "SAC" if algo == "sac" else "GSAC (D=1)"
+            name = ALGO_NAMES[algo]
             footer = f"{len(seeds)} seed(s), {steps or '?'} steps"
             image = plot_per_cell(average, ax=axes[0, column], title=f"{name}: mean return\n{footer}")
             share = plot_per_cell(
@@ -432,7 +438,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=30_000, help="training steps per run")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--mazes", nargs="+", default=list(MAZES), choices=list(MAZES))
-    parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=list(ALGOS))
+    parser.add_argument("--algos", nargs="+", default=["sac", "gsac"], choices=list(ALGOS))
     parser.add_argument("--episodes-per-cell", type=int, default=10)
     parser.add_argument("--out", type=Path, default=REPO_ROOT / "results" / "mazes")
     parser.add_argument("--hyperparams-dir", type=Path, default=REPO_ROOT / "zoo_hyperparams")

@@ -156,10 +156,11 @@ def test_shipped_settings_differ_only_by_the_delay():
             base = dict(env_id=env_id, seed=0, n_timesteps=5000, results_dir="", hyperparams_dir=str(folder))
             algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm="sac", **base))
             assert (algo, overrides, differences) == ("sac", {}, {})
-            for arm, delay in (("gsac_d1", 1), ("gsac_d2", 2)):
+            for arm, delay in (("gsac_d1", 1), ("gsac_d2", 2), ("gsac_d1_mass", 1), ("gsac_d2_mass", 2)):
                 algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm=arm, **base))
                 assert algo == "gsac" and differences == {}, (conf, env_id, differences)
                 assert overrides["delay"] == delay
+                assert overrides.get("entropy_scale", "step") == ("mass" if arm.endswith("_mass") else "step")
                 assert len(overrides.get("gammas", [0.99] * (delay + 1))) == delay + 1
 
 
@@ -348,3 +349,20 @@ def test_stratified_bootstrap_resamples_runs_within_tasks():
     spread = np.arange(10.0)[:, None]
     value, low, high = report.stratified_bootstrap_ci(np.mean, spread, reps=2000)
     assert value == 4.5 and 2.0 < low < 4.5 < high < 7.0
+
+
+def test_policy_entropy_statistics_of_a_small_model():
+    from stable_baselines3 import SAC
+
+    from benchmarks import policy_entropy
+    from sb3_delayed import GSAC
+
+    for model in (
+        SAC("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, seed=0),
+        GSAC("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, seed=0),
+    ):
+        entropy = policy_entropy.policy_statistics(model, "Pendulum-v1", steps=20)
+        assert set(entropy) == {"mean_log_pi", "mean_log_std", "saturated_share"}
+        assert np.isfinite(entropy["mean_log_pi"]) and 0.0 <= entropy["saturated_share"] <= 1.0
+        # an untrained actor's log_std head starts near 0
+        assert abs(entropy["mean_log_std"]) < 1.0

@@ -168,13 +168,15 @@ def test_maze_benchmark_runs_resumes_and_plots(tmp_path):
     assert len(umaze) == 12
     assert 2 <= sum(row["sac_prefers"] == "deceptive" for row in umaze) <= 6
     assert sum(row["gsac_prefers"] == "deceptive" for row in umaze) == 0
-    # resumed: finished runs are not trained again
+    # resumed: finished runs are not trained again; the optional gsac_mass arm is added
     stamp = (tmp_path / "runs" / "UMaze" / "sac" / "seed_0" / "grid.npz").stat().st_mtime_ns
-    mazes.main(arguments + ["--mazes", "UMaze", "--algos", "sac"])
+    mazes.main(arguments + ["--mazes", "UMaze", "--algos", "sac", "gsac_mass"])
     assert (tmp_path / "runs" / "UMaze" / "sac" / "seed_0" / "grid.npz").stat().st_mtime_ns == stamp
+    status = json.loads((tmp_path / "runs" / "UMaze" / "gsac_mass" / "seed_0" / "run.json").read_text())
+    assert status["hyperparams"]["entropy_scale"] == "mass" and status["hyperparams"]["delay"] == 1
     summary = (tmp_path / "summary.csv").read_text().splitlines()
     # a comment line with the command, the header, one row per algorithm
-    assert summary[0].startswith("# python benchmarks/mazes.py") and len(summary) == 4
+    assert summary[0].startswith("# python benchmarks/mazes.py") and len(summary) == 5
 
 
 def test_benchmark_run_lock(tmp_path):

@@ -1,0 +1,97 @@
+"""How concentrated the trained MuJoCo policies are: mean log-density of their own actions.
+
+For the newest checkpoint of every run of ``benchmarks/mujoco.py`` (``results/mujoco/models/``), roll out
+the deterministic policy for ``--steps`` steps (resetting on episode end) and report, over the visited
+states, the mean ``log pi(a|s)`` of actions sampled from the policy, the mean ``log_std`` of its Gaussian
+and the share of sampled actions within 0.01 of the action bounds (tanh saturation). SAC's entropy target
+``-dim(A)`` corresponds to a mean ``log pi`` of ``dim(A)``; far larger values mean an almost deterministic,
+saturated policy, whose ``-alpha log pi`` terms then weigh on every critic target.
+
+    python benchmarks/policy_entropy.py            # -> results/mujoco/policy_entropy.csv
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import sys
+from pathlib import Path
+
+if __package__ in (None, ""):
+    # run as a script: benchmarks/mujoco.py must not shadow the ``mujoco`` package
+    _here = Path(__file__).resolve().parent
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _here]
+    sys.path.insert(0, str(_here.parent))
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+import torch as th  # noqa: E402
+
+from benchmarks._common import ARMS, atomic_write_text  # noqa: E402
+
+COLUMNS = ("env", "arm", "seed", "checkpoint_steps", "mean_log_pi", "mean_log_std", "saturated_share")
+
+
+def policy_statistics(model, env_id: str, steps: int, seed: int = 0) -> dict[str, float]:
+    """Mean log pi, mean log_std and saturated share of sampled actions over a deterministic rollout."""
+    env = gym.make(env_id)
+    observation, _ = env.reset(seed=seed)
+    observations = []
+    for _ in range(steps):
+        observations.append(observation)
+        action, _ = model.predict(observation, deterministic=True)
+        observation, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            observation, _ = env.reset()
+    env.close()
+    batch = th.as_tensor(np.asarray(observations), dtype=th.float32, device=model.device)
+    with th.no_grad():
+        _, log_std, _ = model.actor.get_action_dist_params(batch)
+        actions, log_prob = model.actor.action_log_prob(batch)  # actions in [-1, 1] (tanh-squashed)
+    return {
+        "mean_log_pi": float(log_prob.mean()),
+        "mean_log_std": float(log_std.mean()),
+        "saturated_share": float((actions.abs() > 0.99).float().mean()),
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--results", type=Path, default=Path("results/mujoco"))
+    parser.add_argument("--steps", type=int, default=500, help="rollout steps per checkpoint")
+    args = parser.parse_args(argv)
+    from stable_baselines3 import SAC
+
+    from sb3_delayed import GSAC
+
+    th.set_num_threads(1)
+    rows = []
+    for model_path in sorted(args.results.glob("models/*/*/seed_*/ckpt_*/model.zip")):
+        checkpoint, seed_dir = model_path.parent, model_path.parent.parent
+        env_id, arm = seed_dir.parent.parent.name, seed_dir.parent.name
+        if arm not in ARMS:
+            continue
+        newest = max(seed_dir.glob("ckpt_*"))
+        if checkpoint != newest:
+            continue
+        model = (SAC if ARMS[arm][0] == "sac" else GSAC).load(model_path, device="cpu")
+        stats = policy_statistics(model, env_id, args.steps)
+        rows.append({"env": env_id, "arm": arm, "seed": int(seed_dir.name.split("_")[1]),
+                     "checkpoint_steps": int(checkpoint.name.split("_")[1]), **stats})
+        print(", ".join(f"{key}={value:.3g}" if isinstance(value, float) else f"{key}={value}"
+                        for key, value in rows[-1].items()))
+    if not rows:
+        raise SystemExit(f"no checkpoint under {args.results / 'models'}")
+    text = io.StringIO()
+    arguments = " ".join(argv if argv is not None else sys.argv[1:])
+    text.write(f"# python benchmarks/policy_entropy.py {arguments}\n")
+    writer = csv.DictWriter(text, fieldnames=COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(args.results / "policy_entropy.csv", text.getvalue())
+    print(f"wrote {args.results / 'policy_entropy.csv'}")
+
+
+if __name__ == "__main__":
+    main()
