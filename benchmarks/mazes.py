@@ -42,6 +42,7 @@ from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import atomic_save, atomic_write_json, atomic_write_text, read_json  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
+from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
 from sb3_delayed.evaluation import GOALS, PerCellEvaluation, evaluate_per_cell, plot_per_cell  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -92,7 +93,9 @@ def checked_hyperparams(env_id: str, hyperparams_dir: Path) -> dict[str, dict[st
     return settings
 
 
-def make_model(algo: str, env_id: str, seed: int, hyperparams: dict[str, Any]):
+def make_model(
+    algo: str, env_id: str, seed: int, hyperparams: dict[str, Any], env_kwargs: dict[str, Any] | None = None
+):
     from stable_baselines3 import SAC
 
     from sb3_delayed import GSAC
@@ -100,7 +103,7 @@ def make_model(algo: str, env_id: str, seed: int, hyperparams: dict[str, Any]):
     hyperparams = dict(hyperparams)
     policy = hyperparams.pop("policy", "MlpPolicy")
     algo_class = SAC if algo == "sac" else GSAC
-    return algo_class(policy, gym.make(env_id), seed=seed, verbose=0, **hyperparams)
+    return algo_class(policy, gym.make(env_id, **(env_kwargs or {})), seed=seed, verbose=0, **hyperparams)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -118,14 +121,21 @@ def scripted_arrival(env: gym.Env, cell: tuple[int, int], goal: str) -> tuple[in
     return None, None
 
 
-def measure_geometry(out_dir: Path, gsac_gammas: list[float]) -> list[dict[str, Any]]:
+def measure_geometry(
+    out_dir: Path, gsac_gammas: list[float], goal_payment: str = "once"
+) -> list[dict[str, Any]]:
     """Arrival times at both goals from every cell (no reset noise) and the goal each criterion prefers."""
     discount = DelayedDiscount(gsac_gammas)
     horizon = gym.spec(MAZES["SMaze"]).max_episode_steps
     phi = discount.eta(horizon)
+    # goal_payment="every_step": arriving at step t pays from weight t-1 on, for ever as the learners see it
+    # (the time limit truncates and they bootstrap): tail sums of the weights over a long horizon
+    long_horizon = 20 * horizon
+    tail_phi = np.cumsum(discount.eta(long_horizon)[::-1])[::-1]
+    tail_gamma = SAC_GAMMA ** np.arange(long_horizon) / (1.0 - SAC_GAMMA)
     rows = []
     for maze_name, env_id in MAZES.items():
-        env = gym.make(env_id, position_noise_range=0.0)
+        env = gym.make(env_id, position_noise_range=0.0, goal_payment=goal_payment)
         maze = env.unwrapped
         for cell in maze.start_cells():
             if cell in maze.goal_cells.values():
@@ -148,6 +158,10 @@ def measure_geometry(out_dir: Path, gsac_gammas: list[float]) -> list[dict[str, 
                 best_weight = phi[t_best - 1 : horizon].max()
                 deceptive_weight = phi[t_deceptive - 1 : horizon].max()
                 sac_values = (1.0 * SAC_GAMMA ** (t_best - 1), 0.8 * SAC_GAMMA ** (t_deceptive - 1))
+                if goal_payment == "every_step":
+                    # a paying absorbing goal: tail sums decrease, both criteria arrive as fast as they can
+                    best_weight, deceptive_weight = tail_phi[t_best - 1], tail_phi[t_deceptive - 1]
+                    sac_values = (tail_gamma[t_best - 1], 0.8 * tail_gamma[t_deceptive - 1])
                 gsac_values = (1.0 * best_weight, 0.8 * deceptive_weight)
                 row["sac_prefers"] = "best" if sac_values[0] >= sac_values[1] else "deceptive"
                 row["gsac_prefers"] = "best" if gsac_values[0] >= gsac_values[1] else "deceptive"
@@ -157,7 +171,7 @@ def measure_geometry(out_dir: Path, gsac_gammas: list[float]) -> list[dict[str, 
     buffer = io.StringIO()
     buffer.write(
         f"# scripted controller, no reset noise, action_repeat={maze.action_repeat}; SAC gamma={SAC_GAMMA}; "
-        f"GSAC gammas={gsac_gammas} (arrival at the best step <= {horizon})\n"
+        f"GSAC gammas={gsac_gammas} (arrival at the best step <= {horizon}); goal_payment={goal_payment}\n"
     )
     writer = csv.DictWriter(buffer, fieldnames=columns + ["sac_prefers", "gsac_prefers"], lineterminator="\n")
     writer.writeheader()
@@ -175,7 +189,7 @@ def plot_geometry(rows: list[dict[str, Any]], out_dir: Path) -> None:
     figure, axes = plt.subplots(1, 4, figsize=(11, 4.2))
     for maze_index, (maze_name, env_id) in enumerate(MAZES.items()):
         maze = gym.make(env_id).unwrapped
-        for algo_index, algo in enumerate(ALGOS):
+        for algo_index, algo in enumerate(("sac", "gsac")):  # the criteria: gamma = 0.99 and Phi_1
             value = np.full(np.shape(maze.maze_map), np.nan)
             for row in rows:
                 if row["maze"] == maze_name and row.get(f"{algo}_prefers"):
@@ -232,6 +246,7 @@ def run_one(
     hyperparams: dict[str, Any],
     episodes: int,
     reevaluate: bool = False,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train one model and evaluate it per cell, unless that run already finished with this budget."""
     from stable_baselines3 import SAC
@@ -247,7 +262,7 @@ def run_one(
             model = (SAC if algo == "sac" else GSAC).load(model_path)
             start = time.perf_counter()
             evaluation = evaluate_per_cell(
-                model, MAZES[maze_name], episodes_per_cell=episodes, seed=1000 + seed
+                model, MAZES[maze_name], episodes_per_cell=episodes, seed=1000 + seed, env_kwargs=env_kwargs
             )
             atomic_save(run_dir / "grid.npz", evaluation.save)
             status.update(episodes_per_cell=episodes, eval_wall_s=round(time.perf_counter() - start, 1))
@@ -256,13 +271,15 @@ def run_one(
     if not claim_run(run_dir):
         return {"steps": steps, "steps_per_s": None, "train_wall_s": None, "busy": True}
     env_id = MAZES[maze_name]
-    model = make_model(algo, env_id, seed, hyperparams)
+    model = make_model(algo, env_id, seed, hyperparams, env_kwargs)
     start = time.perf_counter()
     model.learn(total_timesteps=steps, callback=ProgressPrinter(f"{maze_name} {algo} seed {seed}"))
     train_s = time.perf_counter() - start
     atomic_save(model_path, model.save)
     start = time.perf_counter()
-    evaluation = evaluate_per_cell(model, env_id, episodes_per_cell=episodes, seed=1000 + seed)
+    evaluation = evaluate_per_cell(
+        model, env_id, episodes_per_cell=episodes, seed=1000 + seed, env_kwargs=env_kwargs
+    )
     eval_s = time.perf_counter() - start
     atomic_save(run_dir / "grid.npz", evaluation.save)
     status = {
@@ -273,6 +290,7 @@ def run_one(
         "steps": steps,
         "episodes_per_cell": episodes,
         "hyperparams": hyperparams,
+        "env_kwargs": env_kwargs or {},
         "train_wall_s": round(train_s, 1),
         "steps_per_s": round(steps / train_s, 2),
         "eval_wall_s": round(eval_s, 1),
@@ -433,6 +451,20 @@ def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, 
     return summary_rows
 
 
+def check_env_kwargs(out_dir: Path, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """One results folder holds one env design: ``env_kwargs.json`` records it, a mismatch is refused."""
+    recorded = read_json(out_dir / "env_kwargs.json")
+    if recorded is None:
+        # folders from before the option hold goal_payment="once" runs
+        recorded = {"goal_payment": "once"} if any(out_dir.glob("runs/*/*/seed_*/run.json")) else None
+    if recorded is not None and recorded != env_kwargs:
+        raise ValueError(
+            f"--out {out_dir} holds runs made with {recorded}, not {env_kwargs}: choose another --out folder"
+        )
+    atomic_write_json(out_dir / "env_kwargs.json", env_kwargs)
+    return env_kwargs
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=30_000, help="training steps per run")
@@ -442,6 +474,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes-per-cell", type=int, default=10)
     parser.add_argument("--out", type=Path, default=REPO_ROOT / "results" / "mazes")
     parser.add_argument("--hyperparams-dir", type=Path, default=REPO_ROOT / "zoo_hyperparams")
+    parser.add_argument(
+        "--goal-payment",
+        default="once",
+        choices=list(GOAL_PAYMENTS),
+        help="how a reached goal pays (env argument goal_payment); one --out folder holds one choice",
+    )
     parser.add_argument("--summary-only", action="store_true", help="only redraw CSV and figures")
     parser.add_argument(
         "--reevaluate", action="store_true", help="re-run the per-cell evaluation of finished runs"
@@ -455,9 +493,11 @@ def main(argv: list[str] | None = None) -> None:
 
     torch.set_num_threads(1)
     settings = {maze: checked_hyperparams(env_id, args.hyperparams_dir) for maze, env_id in MAZES.items()}
+    env_kwargs = check_env_kwargs(args.out, {"goal_payment": args.goal_payment})
     if not args.summary_only:
         if not (args.out / "geometry.csv").is_file():
-            rows = measure_geometry(args.out, settings["SMaze"]["gsac"].get("gammas", [SAC_GAMMA] * 2))
+            gammas = settings["SMaze"]["gsac"].get("gammas", [SAC_GAMMA] * 2)
+            rows = measure_geometry(args.out, gammas, args.goal_payment)
             plot_geometry(rows, args.out)
         if not (args.out / "render.png").is_file():
             try:
@@ -482,6 +522,7 @@ def main(argv: list[str] | None = None) -> None:
                         settings[maze_name][algo],
                         args.episodes_per_cell,
                         args.reevaluate,
+                        env_kwargs,
                     )
                     if status.get("busy"):
                         print(f"{maze_name} {algo} seed {seed}: being trained by another process, skipped")

@@ -177,6 +177,28 @@ def test_maze_benchmark_runs_resumes_and_plots(tmp_path):
     summary = (tmp_path / "summary.csv").read_text().splitlines()
     # a comment line with the command, the header, one row per algorithm
     assert summary[0].startswith("# python benchmarks/mazes.py") and len(summary) == 5
+    # one folder, one env design: runs made with goal_payment="once" are not mixed with "every_step"
+    with pytest.raises(ValueError, match="goal_payment"):
+        mazes.main(arguments + ["--mazes", "UMaze", "--goal-payment", "every_step"])
+
+
+def test_maze_geometry_with_paying_absorbing_goals(tmp_path):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from benchmarks import mazes
+
+    rows = mazes.measure_geometry(tmp_path, [0.99, 0.99], goal_payment="every_step")
+    for maze in ("SMaze", "UMaze"):
+        cells = [row for row in rows if row["maze"] == maze]
+        # gamma = 0.99 still settles for the deceptive goal near it; Phi_1's tail sums prefer the best goal
+        assert 2 <= sum(row["sac_prefers"] == "deceptive" for row in cells) <= 6
+        assert sum(row["gsac_prefers"] == "deceptive" for row in cells) == 0
+        for row in cells:
+            if row["sac_prefers"] == "deceptive":
+                assert row["steps_to_deceptive"] < row["steps_to_best"]
+    assert "goal_payment=every_step" in (tmp_path / "geometry.csv").read_text().splitlines()[0]
 
 
 def test_benchmark_run_lock(tmp_path):

@@ -106,6 +106,25 @@ def test_reaching_a_goal_pays_its_value_once_and_terminates(env_id, goal, value)
 
 
 @pytest.mark.parametrize("env_id", MAZE_IDS)
+def test_every_step_goal_payment_pays_while_held_until_the_time_limit(env_id):
+    env = gym.make(env_id, goal_payment="every_step")
+    assert env.spec.max_episode_steps == 100
+    cell = env.unwrapped.goal_cells["deceptive"]
+    obs, _ = env.reset(seed=0, options={"reset_cell": cell})
+    rewards = []
+    for _ in range(200):
+        obs, reward, terminated, truncated, info = env.step(env.unwrapped.expert_action(obs, "deceptive"))
+        rewards.append(reward)
+        assert not terminated
+        if truncated:
+            break
+    arrival = next(i for i, r in enumerate(rewards) if r > 0)
+    # the goal pays 0.8 on arrival and at every held step, until the 100-step limit truncates
+    assert len(rewards) == 100 and info["goal"] == "deceptive"
+    assert rewards[arrival:] == [pytest.approx(0.8)] * (100 - arrival) and sum(rewards[:arrival]) == 0.0
+
+
+@pytest.mark.parametrize("env_id", MAZE_IDS)
 def test_far_goal_reachable_and_deceptive_goal_preferred_near_it(env_id):
     """The design claim, measured with the scripted controller (an upper bound on the fastest times)."""
     env = gym.make(env_id)
@@ -176,6 +195,7 @@ def test_maze_distances_is_breadth_first():
         ({"maze_map": [[1, 1, 1], [1, 2, 1], [1, 1, 1]]}, "0 \\(free\\) or 1"),
         ({"action_repeat": 0}, "action_repeat"),
         ({"goal_radius": 1.5}, "goal_radius"),
+        ({"goal_payment": "twice"}, "goal_payment"),
     ],
 )
 def test_bad_arguments_raise_value_error(kwargs, match):

@@ -18,6 +18,8 @@ Design (see the README section "Continuous mazes" for the measurements behind it
   reason to avoid the goals (measured: after 30k steps SAC's critic valued wandering at about 6, far
   above any goal, and reached none); an absorbing state keeps collecting it, so only the goal values
   differ between the two choices. One held step is enough for learners to fit that state's value;
+- ``goal_payment="every_step"`` is the alternative of the tabular grid mazes (reward cells absorbing and
+  paying at every step): the held goal pays its value at every step until the time limit truncates;
 - a reset starts at a free cell's centre plus uniform noise of ``+-position_noise_range`` cells per
   axis (PointMaze's usual noise); by default the cell is uniform over all free cells.
 """
@@ -129,6 +131,10 @@ def maze_distances(maze_map: Sequence[Sequence[int]], cell: tuple[int, int]) -> 
     return distances
 
 
+#: How a reached goal pays: once on arrival (then truncation), or at every step while it holds the ball.
+GOAL_PAYMENTS = ("once", "every_step")
+
+
 class DeceptivePointMazeEnv(gym.Env, EzPickle):
     """
     A MuJoCo ball in a maze with two absorbing goals: the best one and a deceptive one of lower value.
@@ -141,6 +147,9 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
     :param goal_radius: a goal is reached within this distance of its cell centre (cells are 1 wide)
     :param action_repeat: physics steps of PointEnv (0.01 s each) per environment step
     :param position_noise_range: reset noise, uniform in ``+-position_noise_range`` cells per axis
+    :param goal_payment: ``"once"`` (default): a goal pays its value on arrival, the held ball's next step
+        pays 0 and truncates the episode; ``"every_step"``: the held goal pays its value at every step,
+        until the time limit ends the episode (as the absorbing reward cells of the grid mazes)
     :param render_mode: ``None`` or ``"rgb_array"`` (top view of walls, both goals and the ball)
     """
 
@@ -156,6 +165,7 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
         goal_radius: float = 0.25,
         action_repeat: int = 4,
         position_noise_range: float = 0.25,
+        goal_payment: str = "once",
         render_mode: str | None = None,
     ) -> None:
         EzPickle.__init__(
@@ -168,6 +178,7 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
             goal_radius=goal_radius,
             action_repeat=action_repeat,
             position_noise_range=position_noise_range,
+            goal_payment=goal_payment,
             render_mode=render_mode,
         )
         best_goal_cell, deceptive_goal_cell = tuple(best_goal_cell), tuple(deceptive_goal_cell)
@@ -180,6 +191,9 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
             raise ValueError(f"goal_radius must be in (0, 1) (cells are 1 wide), got {goal_radius}")
         if not 0.0 <= position_noise_range < 0.5:
             raise ValueError(f"position_noise_range must be in [0, 0.5), got {position_noise_range}")
+        if goal_payment not in GOAL_PAYMENTS:
+            raise ValueError(f"goal_payment must be one of {GOAL_PAYMENTS}, got {goal_payment!r}")
+        self.goal_payment = goal_payment
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode}"
@@ -322,6 +336,10 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         if self.absorbed_at is not None:
+            if self.goal_payment == "every_step":
+                # the absorbing goal keeps paying; the time limit ends the episode
+                reward = self.goal_rewards[self.absorbed_at]
+                return self._observation(), reward, False, False, {"goal": self.absorbed_at}
             # the absorbing goal state: nothing moves, nothing is paid; the episode is cut here (truncated,
             # so learners bootstrap from this state, whose value is that of staying in it)
             return self._observation(), 0.0, False, True, {"goal": self.absorbed_at}
