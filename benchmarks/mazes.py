@@ -421,11 +421,16 @@ def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, 
         if not arms:
             continue
         figure, axes = plt.subplots(3, len(arms), figsize=(2.6 * len(arms) + 1.2, 10.6), squeeze=False)
+        # one colour scale for every arm: 0 .. the largest mean return (above 1 when goals pay every step)
+        largest = max(float(np.nanmax(grid.mean_return)) for _, seeds in arms for _, grid in seeds)
+        return_scale = max(1.0, largest)
         for column, (algo, seeds) in enumerate(arms):
             average = PerCellEvaluation.average([grid for _, grid in seeds])
             name = ALGO_NAMES[algo]
             footer = f"{len(seeds)} seed(s), {steps or '?'} steps"
-            image = plot_per_cell(average, ax=axes[0, column], title=f"{name}: mean return\n{footer}")
+            image = plot_per_cell(
+                average, ax=axes[0, column], vmax=return_scale, title=f"{name}: mean return\n{footer}"
+            )
             share = plot_per_cell(
                 average,
                 ax=axes[1, column],

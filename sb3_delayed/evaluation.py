@@ -260,7 +260,7 @@ def plot_per_cell(
             ax.text(
                 col,
                 row,
-                f"{values[row, col]:.2f}",
+                f"{values[row, col]:.3g}" if abs(values[row, col]) >= 10 else f"{values[row, col]:.2f}",
                 ha="center",
                 va="center",
                 fontsize=6,
