@@ -420,7 +420,7 @@ def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, 
         arms = [(algo, runs[(maze_name, algo)]) for algo in ALGOS if (maze_name, algo) in runs]
         if not arms:
             continue
-        figure, axes = plt.subplots(3, len(arms), figsize=(2.6 * len(arms) + 1.2, 10.6), squeeze=False)
+        figure, axes = plt.subplots(3, len(arms), figsize=(3.4 * len(arms) + 1.2, 10.6), squeeze=False)
         # one colour scale for every arm: 0 .. the largest mean return (above 1 when goals pay every step)
         largest = max(float(np.nanmax(grid.mean_return)) for _, seeds in arms for _, grid in seeds)
         return_scale = max(1.0, largest)
