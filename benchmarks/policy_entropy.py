@@ -1,11 +1,12 @@
 """How concentrated the trained MuJoCo policies are: mean log-density of their own actions.
 
-For the newest checkpoint of every run of ``benchmarks/mujoco.py`` (``results/mujoco/models/``), roll out
-the deterministic policy for ``--steps`` steps (resetting on episode end) and report, over the visited
-states, the mean ``log pi(a|s)`` of actions sampled from the policy, the mean ``log_std`` of its Gaussian
-and the share of sampled actions within 0.01 of the action bounds (tanh saturation). SAC's entropy target
-``-dim(A)`` corresponds to a mean ``log pi`` of ``dim(A)``; far larger values mean an almost deterministic,
-saturated policy, whose ``-alpha log pi`` terms then weigh on every critic target.
+For the newest complete checkpoint of every run of ``benchmarks/mujoco.py``
+(``results/mujoco/models/``), roll out the deterministic policy for ``--steps`` steps (resetting on
+episode end) and report, over the visited states, the mean ``log pi(a|s)`` of actions sampled from the
+policy, the mean ``log_std`` of its Gaussian and the share of sampled actions within 0.01 of the action
+bounds (tanh saturation). SAC's entropy target ``-dim(A)`` corresponds to a mean ``log pi`` of
+``dim(A)``; far larger values mean an almost deterministic, saturated policy, whose ``-alpha log pi``
+terms then weigh on every critic target.
 
     python benchmarks/policy_entropy.py            # -> results/mujoco/policy_entropy.csv
 """
@@ -29,6 +30,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from benchmarks._common import ARMS, atomic_write_text  # noqa: E402
+from benchmarks.mujoco import latest_checkpoint  # noqa: E402
 
 COLUMNS = ("env", "arm", "seed", "checkpoint_steps", "mean_log_pi", "mean_log_std", "saturated_share")
 
@@ -67,15 +69,13 @@ def main(argv: list[str] | None = None) -> None:
 
     th.set_num_threads(1)
     rows = []
-    for model_path in sorted(args.results.glob("models/*/*/seed_*/ckpt_*/model.zip")):
-        checkpoint, seed_dir = model_path.parent, model_path.parent.parent
+    for seed_dir in sorted(args.results.glob("models/*/*/seed_*")):
         env_id, arm = seed_dir.parent.parent.name, seed_dir.parent.name
-        if arm not in ARMS:
+        newest = latest_checkpoint(seed_dir)
+        if arm not in ARMS or newest is None:
             continue
-        newest = max(seed_dir.glob("ckpt_*"))
-        if checkpoint != newest:
-            continue
-        model = (SAC if ARMS[arm][0] == "sac" else GSAC).load(model_path, device="cpu")
+        checkpoint = newest[0]
+        model = (SAC if ARMS[arm][0] == "sac" else GSAC).load(checkpoint / "model.zip", device="cpu")
         stats = policy_statistics(model, env_id, args.steps)
         rows.append({"env": env_id, "arm": arm, "seed": int(seed_dir.name.split("_")[1]),
                      "checkpoint_steps": int(checkpoint.name.split("_")[1]), **stats})

@@ -234,8 +234,7 @@ class GSAC(SAC):
         self._actor_levels = [level for level, weight in enumerate(self.delay_weights) if weight != 0.0]
         # "mass": the actor maximises sum_d w_d Q_d / M - alpha log pi, with the criterion's relative
         # mass M = sum_d w_d m_d / m_0 and the level masses m_d = sum_t Phi_d(t) = prod_{i<=d} 1/(1-gamma_i)
-        level_masses = np.cumprod(1.0 / (1.0 - np.asarray(self.gammas))) * (1.0 - self.gammas[0])
-        criterion_mass = float(np.dot(self.delay_weights, level_masses))
+        criterion_mass = self.discount.mass() * (1.0 - self.gammas[0])
         if self.entropy_scale == "mass" and criterion_mass <= 0.0:
             raise ValueError(
                 f"entropy_scale='mass' needs a positive criterion mass sum_d w_d m_d, got {criterion_mass} "
