@@ -212,6 +212,24 @@ def latest_checkpoint(root: Path) -> tuple[Path, dict[str, Any]] | None:
     return best
 
 
+def newest_checkpoints(results_dir: Path):
+    """Yield ``(env_id, arm, seed, checkpoint_folder)``: the newest complete checkpoint of every run."""
+    for seed_dir in sorted(Path(results_dir).glob("models/*/*/seed_*")):
+        env_id, arm = seed_dir.parent.parent.name, seed_dir.parent.name
+        newest = latest_checkpoint(seed_dir)
+        if arm in ARMS and newest is not None:
+            yield env_id, arm, int(seed_dir.name.removeprefix("seed_")), newest[0]
+
+
+def load_checkpoint_model(arm: str, checkpoint: Path, device: str = "cpu"):
+    """The model of a checkpoint folder (without its replay buffer), as SAC or GSAC by its arm."""
+    from stable_baselines3 import SAC
+
+    from sb3_delayed import GSAC
+
+    return (SAC if ARMS[arm][0] == "sac" else GSAC).load(checkpoint / "model.zip", device=device)
+
+
 def write_checkpoint(root: Path, model, env_name: str, state: dict[str, Any]) -> Path:
     """
     Write model, replay buffer (and VecNormalize statistics) into a temporary folder, ``state.json``

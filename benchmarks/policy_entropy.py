@@ -29,8 +29,8 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
-from benchmarks._common import ARMS, atomic_write_text  # noqa: E402
-from benchmarks.mujoco import latest_checkpoint  # noqa: E402
+from benchmarks._common import atomic_write_text  # noqa: E402
+from benchmarks.mujoco import load_checkpoint_model, newest_checkpoints  # noqa: E402
 
 COLUMNS = ("env", "arm", "seed", "checkpoint_steps", "mean_log_pi", "mean_log_std", "saturated_share")
 
@@ -63,21 +63,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--results", type=Path, default=Path("results/mujoco"))
     parser.add_argument("--steps", type=int, default=500, help="rollout steps per checkpoint")
     args = parser.parse_args(argv)
-    from stable_baselines3 import SAC
-
-    from sb3_delayed import GSAC
-
     th.set_num_threads(1)
     rows = []
-    for seed_dir in sorted(args.results.glob("models/*/*/seed_*")):
-        env_id, arm = seed_dir.parent.parent.name, seed_dir.parent.name
-        newest = latest_checkpoint(seed_dir)
-        if arm not in ARMS or newest is None:
-            continue
-        checkpoint = newest[0]
-        model = (SAC if ARMS[arm][0] == "sac" else GSAC).load(checkpoint / "model.zip", device="cpu")
+    for env_id, arm, seed, checkpoint in newest_checkpoints(args.results):
+        model = load_checkpoint_model(arm, checkpoint)
         stats = policy_statistics(model, env_id, args.steps)
-        rows.append({"env": env_id, "arm": arm, "seed": int(seed_dir.name.split("_")[1]),
+        rows.append({"env": env_id, "arm": arm, "seed": seed,
                      "checkpoint_steps": int(checkpoint.name.split("_")[1]), **stats})
         print(", ".join(f"{key}={value:.3g}" if isinstance(value, float) else f"{key}={value}"
                         for key, value in rows[-1].items()))

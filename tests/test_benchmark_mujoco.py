@@ -366,3 +366,33 @@ def test_policy_entropy_statistics_of_a_small_model():
         assert np.isfinite(entropy["mean_log_pi"]) and 0.0 <= entropy["saturated_share"] <= 1.0
         # an untrained actor's log_std head starts near 0
         assert abs(entropy["mean_log_std"]) < 1.0
+
+
+def test_critic_sensitivity_terms_and_buffer_round_trip(tmp_path):
+    from stable_baselines3 import SAC
+
+    from benchmarks import critic_sensitivity
+    from benchmarks._common import save_replay_buffer
+    from sb3_delayed import GSAC
+
+    small = {"policy_kwargs": {"net_arch": [8]}, "learning_starts": 20, "seed": 0}
+    sac = SAC("MlpPolicy", "Pendulum-v1", ent_coef=0.5, **small).learn(40)
+    save_replay_buffer(sac.replay_buffer, tmp_path / "buffer.npz")
+    observations = critic_sensitivity.buffer_observations(tmp_path / "buffer.npz")
+    assert observations.shape == (40, 3)
+    np.testing.assert_array_equal(observations, sac.replay_buffer.observations[:40, 0])
+
+    rows = critic_sensitivity.critic_sensitivity(sac, observations, n_states=8, n_actions=16)
+    assert [row["term"] for row in rows] == ["Q_0", "actor"]
+    assert rows[0] == {**rows[1], "term": "Q_0"} and rows[0]["ent_coef"] == 0.5
+    assert rows[0]["action_std"] > 0 and rows[0]["action_std_over_ent_coef"] == rows[0]["action_std"] / 0.5
+
+    for entropy_scale in ("step", "mass"):
+        gsac = GSAC("MlpPolicy", "Pendulum-v1", delay=1, entropy_scale=entropy_scale, **small)
+        rows = {row["term"]: row for row in critic_sensitivity.critic_sensitivity(gsac, observations, 8, 16)}
+        assert set(rows) == {"Q_0", "Q_1", "actor"}
+        # default weights (0, 1): the actor's value term is Q_1, divided by M = 1/(1 - gamma_1) for "mass"
+        mass = 1.0 if entropy_scale == "step" else 1.0 / (1.0 - gsac.gammas[1])
+        np.testing.assert_allclose(rows["actor"]["mean"], rows["Q_1"]["mean"] / mass, rtol=1e-5)
+        np.testing.assert_allclose(rows["actor"]["action_std"], rows["Q_1"]["action_std"] / mass, rtol=1e-5)
+        assert all(row["state_std"] >= 0 for row in rows.values())

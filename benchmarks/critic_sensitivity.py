@@ -1,0 +1,133 @@
+"""How much the trained critics' values depend on the action, against the entropy coefficient.
+
+The actor of SAC maximises ``Q(s, a) - alpha log pi(a|s)``; GSAC's maximises
+``scale * sum_d w_d Q_d(s, a) - alpha log pi(a|s)`` (``scale`` = 1, or 1/M for
+``entropy_scale="mass"``). What balances the two terms is how much the value term varies across
+actions at a state, compared with ``alpha``. For the newest complete checkpoint of every run of
+``benchmarks/mujoco.py``, this script draws ``--states`` states from the run's replay buffer and
+``--actions`` uniform actions per state, and reports for every critic level ``Q_d`` (reward units,
+min over the twins) and for the actor's value term: the mean value, the standard deviation across
+actions (averaged over states), the standard deviation across states (of the per-state mean), and the
+across-action spread divided by ``alpha``.
+
+    python benchmarks/critic_sensitivity.py        # -> results/mujoco/critic_sensitivity.csv
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import sys
+from pathlib import Path
+
+if __package__ in (None, ""):
+    # run as a script: benchmarks/mujoco.py must not shadow the ``mujoco`` package
+    _here = Path(__file__).resolve().parent
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _here]
+    sys.path.insert(0, str(_here.parent))
+
+import numpy as np  # noqa: E402
+import torch as th  # noqa: E402
+
+from benchmarks._common import atomic_write_text  # noqa: E402
+from benchmarks.mujoco import load_checkpoint_model, newest_checkpoints  # noqa: E402
+
+COLUMNS = (
+    "env", "arm", "seed", "checkpoint_steps", "term", "mean", "action_std", "state_std", "ent_coef",
+    "action_std_over_ent_coef",
+)
+
+
+def ent_coef_value(model) -> float:
+    """The entropy coefficient the model trains with now (fixed or learnt)."""
+    if getattr(model, "log_ent_coef", None) is not None:
+        return float(th.exp(model.log_ent_coef.detach()).item())
+    return float(model.ent_coef_tensor.item())
+
+
+def value_terms(model, observations: th.Tensor, actions: th.Tensor) -> dict[str, th.Tensor]:
+    """``{"Q_d": (B,), ..., "actor": (B,)}``: every level's value in reward units and the actor's term."""
+    with th.no_grad():
+        if hasattr(model, "_level_scales"):  # GSAC: (D+1, n_critics, B) in trained units
+            levels = model.critic(observations, actions).min(dim=1).values / model._level_scales[:, None]
+            terms = {f"Q_{level}": values for level, values in enumerate(levels)}
+            terms["actor"] = (model._delay_weights @ levels) * model._actor_value_scale
+        else:  # SAC: a tuple of twins
+            q_value = th.cat(model.critic(observations, actions), dim=1).min(dim=1).values
+            terms = {"Q_0": q_value, "actor": q_value}
+    return terms
+
+
+def critic_sensitivity(
+    model, observations: np.ndarray, n_states: int = 64, n_actions: int = 128, seed: int = 0
+) -> list[dict[str, float | str]]:
+    """
+    Per value term: mean, std across uniform actions (mean over states), std across states, and the
+    across-action std divided by the entropy coefficient.
+
+    :param model: a SAC or GSAC model (continuous actions, critics fed the [-1, 1]-scaled actions)
+    :param observations: states to draw from, ``(N, obs_dim)`` (e.g. the replay buffer's)
+    """
+    rng = np.random.default_rng(seed)
+    rows = rng.choice(len(observations), size=min(n_states, len(observations)), replace=False)
+    states = th.as_tensor(observations[rows], dtype=th.float32, device=model.device)
+    n_drawn = len(rows)
+    action_dim = int(np.prod(model.action_space.shape))
+    batch_states = states.repeat_interleave(n_actions, dim=0)
+    batch_actions = th.as_tensor(
+        rng.uniform(-1.0, 1.0, size=(n_drawn * n_actions, action_dim)), dtype=th.float32, device=model.device
+    )
+    ent_coef = ent_coef_value(model)
+    results = []
+    for term, values in value_terms(model, batch_states, batch_actions).items():
+        grid = values.reshape(n_drawn, n_actions)
+        action_std = float(grid.std(dim=1).mean())
+        results.append({
+            "term": term,
+            "mean": float(grid.mean()),
+            "action_std": action_std,
+            "state_std": float(grid.mean(dim=1).std()),
+            "ent_coef": ent_coef,
+            "action_std_over_ent_coef": action_std / ent_coef,
+        })
+    return results
+
+
+def buffer_observations(path: Path) -> np.ndarray:
+    """The stored observations of a replay-buffer checkpoint (``benchmarks/_common.save_replay_buffer``)."""
+    with np.load(path) as data:
+        observations = data["array:observations"]
+    return observations.reshape(-1, observations.shape[-1])
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--results", type=Path, default=Path("results/mujoco"))
+    parser.add_argument("--states", type=int, default=64, help="states drawn from each replay buffer")
+    parser.add_argument("--actions", type=int, default=128, help="uniform actions per state")
+    args = parser.parse_args(argv)
+    th.set_num_threads(1)
+    rows = []
+    for env_id, arm, seed, checkpoint in newest_checkpoints(args.results):
+        model = load_checkpoint_model(arm, checkpoint)
+        observations = buffer_observations(checkpoint / "replay_buffer.npz")
+        steps = int(checkpoint.name.split("_")[1])
+        for result in critic_sensitivity(model, observations, args.states, args.actions):
+            rows.append({"env": env_id, "arm": arm, "seed": seed, "checkpoint_steps": steps, **result})
+            print(", ".join(f"{key}={value:.3g}" if isinstance(value, float) else f"{key}={value}"
+                            for key, value in rows[-1].items()))
+    if not rows:
+        raise SystemExit(f"no checkpoint under {args.results / 'models'}")
+    text = io.StringIO()
+    arguments = " ".join(argv if argv is not None else sys.argv[1:])
+    text.write(f"# python benchmarks/critic_sensitivity.py {arguments}\n")
+    writer = csv.DictWriter(text, fieldnames=COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(args.results / "critic_sensitivity.csv", text.getvalue())
+    print(f"wrote {args.results / 'critic_sensitivity.csv'}")
+
+
+if __name__ == "__main__":
+    main()
