@@ -95,6 +95,22 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
     atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")
 
 
+def format_row(row: dict[str, Any]) -> str:
+    """``key=value, ...`` with floats to 3 significant digits (a progress line per result row)."""
+    return ", ".join(f"{key}={value:.3g}" if isinstance(value, float) else f"{key}={value}"
+                     for key, value in row.items())
+
+
+def write_commented_csv(path: str | os.PathLike, rows: list[dict[str, Any]], columns, command: str) -> None:
+    """Write ``rows`` atomically as CSV whose first line is ``# <command>`` (the line that made it)."""
+    text = io.StringIO()
+    text.write(f"# {command}\n")
+    writer = csv.DictWriter(text, fieldnames=list(columns), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, text.getvalue())
+
+
 def read_json(path: str | os.PathLike) -> dict[str, Any] | None:
     """Read a JSON file, ``None`` when it is missing or unreadable."""
     try:

@@ -16,8 +16,6 @@ across-action spread divided by ``alpha``.
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import sys
 from pathlib import Path
 
@@ -30,8 +28,8 @@ if __package__ in (None, ""):
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
-from benchmarks._common import atomic_write_text  # noqa: E402
-from benchmarks.mujoco import load_checkpoint_model, newest_checkpoints  # noqa: E402
+from benchmarks._common import write_commented_csv  # noqa: E402
+from benchmarks.mujoco import measure_checkpoints  # noqa: E402
 
 COLUMNS = (
     "env", "arm", "seed", "checkpoint_steps", "term", "mean", "action_std", "state_std", "ent_coef",
@@ -108,24 +106,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--actions", type=int, default=128, help="uniform actions per state")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
-    rows = []
-    for env_id, arm, seed, checkpoint in newest_checkpoints(args.results):
-        model = load_checkpoint_model(arm, checkpoint)
-        observations = buffer_observations(checkpoint / "replay_buffer.npz")
-        steps = int(checkpoint.name.split("_")[1])
-        for result in critic_sensitivity(model, observations, args.states, args.actions):
-            rows.append({"env": env_id, "arm": arm, "seed": seed, "checkpoint_steps": steps, **result})
-            print(", ".join(f"{key}={value:.3g}" if isinstance(value, float) else f"{key}={value}"
-                            for key, value in rows[-1].items()))
-    if not rows:
-        raise SystemExit(f"no checkpoint under {args.results / 'models'}")
-    text = io.StringIO()
+    rows = measure_checkpoints(
+        args.results,
+        lambda env_id, model, checkpoint: critic_sensitivity(
+            model, buffer_observations(checkpoint / "replay_buffer.npz"), args.states, args.actions
+        ),
+    )
     arguments = " ".join(argv if argv is not None else sys.argv[1:])
-    text.write(f"# python benchmarks/critic_sensitivity.py {arguments}\n")
-    writer = csv.DictWriter(text, fieldnames=COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(args.results / "critic_sensitivity.csv", text.getvalue())
+    command = f"python benchmarks/critic_sensitivity.py {arguments}".rstrip()
+    write_commented_csv(args.results / "critic_sensitivity.csv", rows, COLUMNS, command)
     print(f"wrote {args.results / 'critic_sensitivity.csv'}")
 
 

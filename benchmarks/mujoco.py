@@ -51,6 +51,7 @@ from benchmarks._common import (  # noqa: E402
     atomic_write_json,
     atomic_write_text,
     checkpoint_root,
+    format_row,
     load_replay_buffer,
     read_json,
     run_dir,
@@ -228,6 +229,24 @@ def load_checkpoint_model(arm: str, checkpoint: Path, device: str = "cpu"):
     from sb3_delayed import GSAC
 
     return (SAC if ARMS[arm][0] == "sac" else GSAC).load(checkpoint / "model.zip", device=device)
+
+
+def measure_checkpoints(results_dir: Path, measure) -> list[dict[str, Any]]:
+    """
+    Rows of ``measure(env_id, model, checkpoint_folder) -> [dict, ...]`` over the newest checkpoint of
+    every run, each prefixed with env, arm, seed and checkpoint_steps (printed as they come).
+    """
+    rows = []
+    for env_id, arm, seed, checkpoint in newest_checkpoints(results_dir):
+        model = load_checkpoint_model(arm, checkpoint)
+        steps = int(checkpoint.name.split("_")[1])
+        head = {"env": env_id, "arm": arm, "seed": seed, "checkpoint_steps": steps}
+        for result in measure(env_id, model, checkpoint):
+            rows.append({**head, **result})
+            print(format_row(rows[-1]), flush=True)
+    if not rows:
+        raise SystemExit(f"no checkpoint under {Path(results_dir) / 'models'}")
+    return rows
 
 
 def write_checkpoint(root: Path, model, env_name: str, state: dict[str, Any]) -> Path:

@@ -14,8 +14,6 @@ terms then weigh on every critic target.
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import sys
 from pathlib import Path
 
@@ -29,8 +27,8 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
-from benchmarks._common import atomic_write_text  # noqa: E402
-from benchmarks.mujoco import load_checkpoint_model, newest_checkpoints  # noqa: E402
+from benchmarks._common import write_commented_csv  # noqa: E402
+from benchmarks.mujoco import measure_checkpoints  # noqa: E402
 
 COLUMNS = ("env", "arm", "seed", "checkpoint_steps", "mean_log_pi", "mean_log_std", "saturated_share")
 
@@ -64,23 +62,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=500, help="rollout steps per checkpoint")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
-    rows = []
-    for env_id, arm, seed, checkpoint in newest_checkpoints(args.results):
-        model = load_checkpoint_model(arm, checkpoint)
-        stats = policy_statistics(model, env_id, args.steps)
-        rows.append({"env": env_id, "arm": arm, "seed": seed,
-                     "checkpoint_steps": int(checkpoint.name.split("_")[1]), **stats})
-        print(", ".join(f"{key}={value:.3g}" if isinstance(value, float) else f"{key}={value}"
-                        for key, value in rows[-1].items()))
-    if not rows:
-        raise SystemExit(f"no checkpoint under {args.results / 'models'}")
-    text = io.StringIO()
+    rows = measure_checkpoints(
+        args.results, lambda env_id, model, checkpoint: [policy_statistics(model, env_id, args.steps)]
+    )
     arguments = " ".join(argv if argv is not None else sys.argv[1:])
-    text.write(f"# python benchmarks/policy_entropy.py {arguments}\n")
-    writer = csv.DictWriter(text, fieldnames=COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(args.results / "policy_entropy.csv", text.getvalue())
+    command = f"python benchmarks/policy_entropy.py {arguments}".rstrip()
+    write_commented_csv(args.results / "policy_entropy.csv", rows, COLUMNS, command)
     print(f"wrote {args.results / 'policy_entropy.csv'}")
 
 
