@@ -34,11 +34,19 @@ if __package__ in (None, ""):  # run as a script: import ``benchmarks`` from the
 
 import numpy as np  # noqa: E402
 
-from benchmarks._common import EvalHistory, atomic_save, atomic_write_text, bootstrap_mean_ci, iter_runs  # noqa: E402
+from benchmarks._common import (  # noqa: E402
+    ARMS,
+    EvalHistory,
+    atomic_save,
+    atomic_write_text,
+    bootstrap_mean_ci,
+    iter_runs,
+)
 
 SUMMARY_COLUMNS = ("budget", "scope", "metric", "arm", "n_seeds", "n_envs", "value", "ci_low", "ci_high")
 BASELINE = "sac"
-ARM_COLORS = {"sac": "tab:blue", "gsac_d1": "tab:orange", "gsac_d2": "tab:green"}
+#: one fixed colour per arm, the same in every figure (sac blue, gsac_d1 orange, gsac_d2 green, ...)
+ARM_COLORS = {arm: f"C{index}" for index, arm in enumerate(ARMS)}
 
 
 def _arm_order(arm: str) -> tuple[bool, str]:

@@ -396,3 +396,11 @@ def test_critic_sensitivity_terms_and_buffer_round_trip(tmp_path):
         np.testing.assert_allclose(rows["actor"]["mean"], rows["Q_1"]["mean"] / mass, rtol=1e-5)
         np.testing.assert_allclose(rows["actor"]["action_std"], rows["Q_1"]["action_std"] / mass, rtol=1e-5)
         assert all(row["state_std"] >= 0 for row in rows.values())
+
+
+def test_every_arm_has_its_own_figure_colour():
+    from benchmarks import report
+    from benchmarks._common import ARMS
+
+    assert set(report.ARM_COLORS) == set(ARMS)
+    assert len(set(report.ARM_COLORS.values())) == len(ARMS)
