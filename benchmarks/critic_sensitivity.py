@@ -50,7 +50,7 @@ def value_terms(model, observations: th.Tensor, actions: th.Tensor) -> dict[str,
         if hasattr(model, "_level_scales"):  # GSAC: (D+1, n_critics, B) in trained units
             levels = model.critic(observations, actions).min(dim=1).values / model._level_scales[:, None]
             terms = {f"Q_{level}": values for level, values in enumerate(levels)}
-            terms["actor"] = (model._delay_weights @ levels) * model._actor_value_scale
+            terms["actor"] = model._actor_value_term(levels)
         else:  # SAC: a tuple of twins
             q_value = th.cat(model.critic(observations, actions), dim=1).min(dim=1).values
             terms = {"Q_0": q_value, "actor": q_value}

@@ -242,6 +242,12 @@ class GSAC(SAC):
             )
         self._actor_value_scale = 1.0 / criterion_mass if self.entropy_scale == "mass" else 1.0
 
+    def _actor_value_term(self, level_values: th.Tensor, levels: list[int] | None = None) -> th.Tensor:
+        """The actor's value term ``scale * sum_d w_d Q_d``, ``(B,)``, from values ``(len(levels), B)``
+        of the given levels (all by default) in reward units; ``scale`` is 1, or 1/M for ``"mass"``."""
+        weights = self._delay_weights if levels is None else self._delay_weights[levels]
+        return weights @ level_values * self._actor_value_scale
+
     def _level_terms(self, replay_data: Any) -> tuple[th.Tensor, th.Tensor]:
         """Per-level rewards ``(B, D+1)`` and bootstrap weights ``(B or 1, D+1, D+1)`` of a batch."""
         level_rewards = getattr(replay_data, "level_rewards", None)
@@ -370,7 +376,7 @@ class GSAC(SAC):
                 replay_data.observations, actions_pi, levels=self._actor_levels, detach_weights=True
             )
             min_qf_pi = q_values_pi.min(dim=1).values / scales[self._actor_levels, None]
-            weighted_q_pi = self._delay_weights[self._actor_levels] @ min_qf_pi * self._actor_value_scale
+            weighted_q_pi = self._actor_value_term(min_qf_pi, self._actor_levels)
             # ("mass": divided by the criterion's relative mass M, so alpha weighs entropy as in SAC)
             actor_loss = (ent_coef * log_prob - weighted_q_pi.reshape(-1, 1)).mean()
             actor_loss_value = actor_loss.item()
