@@ -47,11 +47,27 @@ from sb3_delayed.evaluation import GOALS, PerCellEvaluation, evaluate_per_cell, 
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 MAZES = {"SMaze": "sb3_delayed/SMaze-v0", "UMaze": "sb3_delayed/UMaze-v0"}
-ALGOS = ("sac", "gsac", "gsac_mass")
-#: GSAC arguments an algorithm sets on top of gsac.yml's entry (gsac_mass: the actor's entropy weighed
-#: per unit of criterion mass, ``GSAC(entropy_scale="mass")``; not part of the default sweep)
-ALGO_OPTIONS: dict[str, dict[str, Any]] = {"gsac_mass": {"entropy_scale": "mass"}}
-ALGO_NAMES = {"sac": "SAC", "gsac": "GSAC (D=1)", "gsac_mass": "GSAC (D=1, mass)"}
+#: Arms of the study: the base algorithm (its ``zoo_hyperparams`` entry) and the arguments the arm sets on
+#: top of that entry. ``sac`` and ``gsac`` are the shipped entries; the others are the candidate fixes and
+#: baselines of the maze study (README, "Continuous mazes"), each changing one thing.
+ARMS: dict[str, tuple[str, dict[str, Any]]] = {
+    "sac": ("sac", {}),
+    # SAC with the horizon of Phi_1: Phi_1 / mass has mean delay 2 gamma / (1 - gamma) = 198 steps
+    "sac_g995": ("sac", {"gamma": 0.995}),
+    "gsac": ("gsac", {}),
+    "gsac_mass": ("gsac", {"entropy_scale": "mass"}),
+    "gsac_mass_n8": ("gsac", {"entropy_scale": "mass", "n_steps": 8}),
+    "gsac_n16": ("gsac", {"n_steps": 16}),
+}
+ALGOS = tuple(ARMS)
+ALGO_NAMES = {
+    "sac": "SAC",
+    "sac_g995": "SAC (gamma 0.995)",
+    "gsac": "GSAC (D=1)",
+    "gsac_mass": "GSAC (D=1, mass)",
+    "gsac_mass_n8": "GSAC (D=1, mass, n=8)",
+    "gsac_n16": "GSAC (D=1, n=16)",
+}
 DELAY_KEYS = (
     "delay",
     "gammas",
@@ -88,21 +104,27 @@ def checked_hyperparams(env_id: str, hyperparams_dir: Path) -> dict[str, dict[st
         raise ValueError(f"SAC and GSAC hyperparameters of {env_id} differ beyond the delay: {common}")
     if settings["gsac"].get("delay", 1) != 1:
         raise ValueError(f"this benchmark compares GSAC with delay 1, got {settings['gsac']['delay']}")
-    for algo, options in ALGO_OPTIONS.items():
-        settings[algo] = {**settings["gsac"], **options}
+    base_settings = dict(settings)
+    for arm, (base, options) in ARMS.items():
+        settings[arm] = {**base_settings[base], **options}
     return settings
+
+
+def arm_class(arm: str):
+    """SAC or GSAC, the algorithm an arm trains."""
+    from stable_baselines3 import SAC
+
+    from sb3_delayed import GSAC
+
+    return SAC if ARMS[arm][0] == "sac" else GSAC
 
 
 def make_model(
     algo: str, env_id: str, seed: int, hyperparams: dict[str, Any], env_kwargs: dict[str, Any] | None = None
 ):
-    from stable_baselines3 import SAC
-
-    from sb3_delayed import GSAC
-
     hyperparams = dict(hyperparams)
     policy = hyperparams.pop("policy", "MlpPolicy")
-    algo_class = SAC if algo == "sac" else GSAC
+    algo_class = arm_class(algo)
     return algo_class(policy, gym.make(env_id, **(env_kwargs or {})), seed=seed, verbose=0, **hyperparams)
 
 
@@ -247,19 +269,22 @@ def run_one(
     episodes: int,
     reevaluate: bool = False,
     env_kwargs: dict[str, Any] | None = None,
+    checkpoint_every: int = 10_000,
 ) -> dict[str, Any]:
-    """Train one model and evaluate it per cell, unless that run already finished with this budget."""
-    from stable_baselines3 import SAC
+    """Train one model and evaluate it per cell, unless that run already finished with this budget.
 
-    from sb3_delayed import GSAC
-
+    Besides the final model, ``models/<maze>/<algo>/seed_<s>/`` receives a checkpoint every
+    ``checkpoint_every`` steps and the final replay buffer (for ``benchmarks/maze_diagnostics.py``; the
+    buffer at step t is the final buffer's first t transitions); ``training.csv`` in the run folder logs
+    the entropy coefficient and the mean training return every 1000 steps.
+    """
     run_dir = out_dir / "runs" / maze_name / algo / f"seed_{seed}"
     status = read_json(run_dir / "run.json")
     model_path = out_dir / "models" / maze_name / algo / f"seed_{seed}.zip"
     if status is not None and status.get("steps") == steps and (run_dir / "grid.npz").is_file():
         if reevaluate and model_path.is_file():
             # a finished run, evaluated again from its saved model (e.g. after the evaluator gained a grid)
-            model = (SAC if algo == "sac" else GSAC).load(model_path)
+            model = arm_class(algo).load(model_path)
             start = time.perf_counter()
             evaluation = evaluate_per_cell(
                 model, MAZES[maze_name], episodes_per_cell=episodes, seed=1000 + seed, env_kwargs=env_kwargs
@@ -273,9 +298,15 @@ def run_one(
     env_id = MAZES[maze_name]
     model = make_model(algo, env_id, seed, hyperparams, env_kwargs)
     start = time.perf_counter()
-    model.learn(total_timesteps=steps, callback=ProgressPrinter(f"{maze_name} {algo} seed {seed}"))
+    checkpoint_dir = model_path.with_suffix("")
+    recorder = TrainingRecorder(checkpoint_dir, checkpoint_every)
+    model.learn(
+        total_timesteps=steps, callback=[ProgressPrinter(f"{maze_name} {algo} seed {seed}"), recorder]
+    )
     train_s = time.perf_counter() - start
     atomic_save(model_path, model.save)
+    atomic_save(checkpoint_dir / "replay_buffer.pkl", model.save_replay_buffer)
+    atomic_write_text(run_dir / "training.csv", recorder.csv_text())
     start = time.perf_counter()
     evaluation = evaluate_per_cell(
         model, env_id, episodes_per_cell=episodes, seed=1000 + seed, env_kwargs=env_kwargs
@@ -334,6 +365,44 @@ class ProgressPrinter(BaseCallback):
                 flush=True,
             )
         return True
+
+
+class TrainingRecorder(BaseCallback):
+    """Every ``every`` steps: the entropy coefficient and mean training return; a checkpoint every
+    ``checkpoint_every`` steps (``<checkpoint_dir>/step_<n>.zip``)."""
+
+    def __init__(self, checkpoint_dir: Path, checkpoint_every: int, every: int = 1000) -> None:
+        super().__init__()
+        self.checkpoint_dir, self.checkpoint_every, self.every = checkpoint_dir, checkpoint_every, every
+        self.rows: list[dict[str, Any]] = []
+
+    def _on_step(self) -> bool:
+        steps = self.num_timesteps
+        if steps % self.every == 0:
+            log_ent_coef = getattr(self.model, "log_ent_coef", None)
+            ent_coef = (
+                float(log_ent_coef.detach().exp().item())
+                if log_ent_coef is not None
+                else float(self.model.ent_coef_tensor.item())
+            )
+            episodes = [info["r"] for info in self.model.ep_info_buffer or []]
+            self.rows.append(
+                {
+                    "timestep": steps,
+                    "ent_coef": f"{ent_coef:.5g}",
+                    "train_return": f"{np.mean(episodes):.4f}" if episodes else "",
+                }
+            )
+        if self.checkpoint_every > 0 and steps % self.checkpoint_every == 0:
+            atomic_save(self.checkpoint_dir / f"step_{steps}.zip", self.model.save)
+        return True
+
+    def csv_text(self) -> str:
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=["timestep", "ent_coef", "train_return"], lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(self.rows)
+        return buffer.getvalue()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -477,6 +546,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--mazes", nargs="+", default=list(MAZES), choices=list(MAZES))
     parser.add_argument("--algos", nargs="+", default=["sac", "gsac"], choices=list(ALGOS))
     parser.add_argument("--episodes-per-cell", type=int, default=10)
+    parser.add_argument(
+        "--checkpoint-every", type=int, default=10_000, help="steps between saved checkpoints (0: none)"
+    )
     parser.add_argument("--out", type=Path, default=REPO_ROOT / "results" / "mazes")
     parser.add_argument("--hyperparams-dir", type=Path, default=REPO_ROOT / "zoo_hyperparams")
     parser.add_argument(
@@ -528,6 +600,7 @@ def main(argv: list[str] | None = None) -> None:
                         args.episodes_per_cell,
                         args.reevaluate,
                         env_kwargs,
+                        args.checkpoint_every,
                     )
                     if status.get("busy"):
                         print(f"{maze_name} {algo} seed {seed}: being trained by another process, skipped")
