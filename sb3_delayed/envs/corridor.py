@@ -15,7 +15,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-LEFT, RIGHT = 0, 1
+from sb3_delayed.tabular.corridor import LEFT, RIGHT, corridor_cell_rewards, corridor_mdp
+from sb3_delayed.tabular.mdp import TabularMDP
+
+__all__ = ["LEFT", "RIGHT", "CorridorEnv"]
 
 
 class CorridorEnv(gym.Env):
@@ -42,34 +45,17 @@ class CorridorEnv(gym.Env):
         render_mode: str | None = None,
     ):
         super().__init__()
-        if int(n_states) != n_states or n_states < 3:
-            raise ValueError(f"n_states must be an integer >= 3, got {n_states!r}")
-        n_states = int(n_states)
+        # checks the arguments (the error names the bad one)
+        cell_rewards = corridor_cell_rewards(n_states, penalty_cells, best_reward, deceptive_reward, penalty)
+        n_states = len(cell_rewards)
         if penalty_cells is not None:
-            first, last = (int(cell) for cell in penalty_cells)
-            if not 1 <= first <= last <= n_states - 2:
-                raise ValueError(
-                    f"penalty_cells must be (first, last) with 1 <= first <= last <= n_states - 2 = "
-                    f"{n_states - 2}, got {tuple(penalty_cells)!r}"
-                )
-            penalty_cells = (first, last)
-        for name, value in (
-            ("best_reward", best_reward),
-            ("deceptive_reward", deceptive_reward),
-            ("penalty", penalty),
-        ):
-            if not np.isfinite(value):
-                raise ValueError(f"{name} must be finite, got {value!r}")
+            penalty_cells = (int(penalty_cells[0]), int(penalty_cells[1]))
         if render_mode not in (None, "ansi"):
             raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
         self.n_states = n_states
         self.penalty_cells = penalty_cells
         self.render_mode = render_mode
-        self.cell_rewards = np.zeros(n_states)
-        if penalty_cells is not None:
-            self.cell_rewards[penalty_cells[0] : penalty_cells[1] + 1] = float(penalty)
-        self.cell_rewards[0] = float(deceptive_reward)
-        self.cell_rewards[-1] = float(best_reward)
+        self.cell_rewards = cell_rewards
         self.observation_space = spaces.Discrete(n_states)
         self.action_space = spaces.Discrete(2)
         self.state = 0
@@ -85,21 +71,9 @@ class CorridorEnv(gym.Env):
             return state
         return state - 1 if action == LEFT else state + 1
 
-    def to_mdp(self):
+    def to_mdp(self) -> TabularMDP:
         """The exact :class:`~sb3_delayed.tabular.TabularMDP` (deterministic, uniform start)."""
-        import scipy.sparse as sp
-
-        from sb3_delayed.tabular import TabularMDP
-
-        n = self.n_states
-        cells = np.arange(n)
-        successors = np.stack([cells - 1, cells + 1], axis=1)
-        successors[[0, -1]] = cells[[0, -1], None]  # absorbing ends
-        transitions = sp.csr_matrix(
-            (np.ones(2 * n), successors.reshape(-1), np.arange(2 * n + 1)), shape=(2 * n, n)
-        )
-        rewards = np.repeat(self.cell_rewards[:, None], 2, axis=1)
-        return TabularMDP(transitions, rewards)
+        return corridor_mdp(self.cell_rewards)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start in ``options["state"]`` if given, else in a uniformly drawn cell."""

@@ -22,11 +22,22 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-Cell = tuple[int, int]
+from sb3_delayed.envs.grid_geometry import ACTION_NAMES, MOVES, Cell
+from sb3_delayed.envs.rendering import maze_rgb_array
+from sb3_delayed.tabular.mdp import TabularMDP
 
-#: action index -> (row step, column step): up, right, down, left
-MOVES: np.ndarray = np.array([[-1, 0], [0, 1], [1, 0], [0, -1]], dtype=np.int64)
-ACTION_NAMES: tuple[str, ...] = ("up", "right", "down", "left")
+__all__ = [
+    "ACTION_NAMES",
+    "MOVES",
+    "Cell",
+    "GridMazeEnv",
+    "GridRandomMazeEnv",
+    "GridTMazeEnv",
+    "GridUMazeEnv",
+    "T_MAZE_LAYOUT",
+    "U_MAZE_LAYOUT",
+    "random_maze_layout",
+]
 
 # '#' wall, '.' free, 'G' best, 'B' deceptive, 'R' penalty
 U_MAZE_LAYOUT: tuple[str, ...] = (
@@ -228,11 +239,9 @@ class GridMazeEnv(gym.Env):
         return {"cell": (int(row), int(col))}
 
     # ------------------------------------------------------------------ tabular view
-    def to_mdp(self):
+    def to_mdp(self) -> TabularMDP:
         """The exact :class:`sb3_delayed.tabular.TabularMDP` of this maze (uniform initial state)."""
         import scipy.sparse as sp
-
-        from sb3_delayed.tabular import TabularMDP
 
         n_states, n_actions = self.next_state.shape
         rows = np.arange(n_states * n_actions)
@@ -259,8 +268,6 @@ class GridMazeEnv(gym.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        from sb3_delayed.envs.rendering import maze_rgb_array
-
         return maze_rgb_array(self, agent_state=self.state, **self._overlay)
 
 

@@ -1,15 +1,36 @@
-"""Matplotlib drawing of grid mazes: walls, reward cells, a value map and a policy's arrows."""
+"""Matplotlib drawing of grid mazes: walls, reward cells, a value map and a policy's arrows.
+
+The functions take any object with a grid maze's attributes (:class:`DrawableMaze`, which
+:class:`~sb3_delayed.envs.grid_maze.GridMazeEnv` is), so this module does not import the mazes.
+"""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from sb3_delayed.envs.grid_geometry import MOVES, Cell
+
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
+    from matplotlib.image import AxesImage
 
-    from sb3_delayed.envs.grid_maze import GridMazeEnv
+
+class DrawableMaze(Protocol):
+    """What drawing needs of a grid maze (the attributes of a ``GridMazeEnv``)."""
+
+    free_mask: np.ndarray  #: (rows, cols) bool, True on free cells
+    cells: np.ndarray  #: (S, 2) (row, col) of every state
+    best_cell: Cell
+    deceptive_cell: Cell
+    penalty_cells: Sequence[Cell]
+    best_state: int
+    deceptive_state: int
+
+    @property
+    def n_states(self) -> int: ...
 
 BEST_COLOR = "#2ca02c"
 DECEPTIVE_COLOR = "#1f77b4"
@@ -19,14 +40,14 @@ WALL_COLOR = "#3b3b3b"
 
 def draw_maze(
     ax: Axes,
-    env: GridMazeEnv,
+    env: DrawableMaze,
     values: np.ndarray | None = None,
     policy: np.ndarray | None = None,
     agent_state: int | None = None,
     cmap: str = "viridis",
     value_range: tuple[float, float] | None = None,
     title: str | None = None,
-):
+) -> AxesImage | None:
     """Draw ``env`` on ``ax``; returns the value image (for a colour bar) or ``None``.
 
     :param values: (S,) value per free cell, drawn as a colour map (walls stay dark).
@@ -55,8 +76,6 @@ def draw_maze(
         )
     if policy is not None:
         policy = np.asarray(policy, dtype=np.int64)
-        from sb3_delayed.envs.grid_maze import MOVES
-
         moving = np.ones(env.n_states, dtype=bool)
         moving[[env.best_state, env.deceptive_state]] = False
         rows, cols = env.cells[moving, 0], env.cells[moving, 1]
@@ -106,7 +125,7 @@ def draw_maze(
 
 
 def maze_rgb_array(
-    env: GridMazeEnv,
+    env: DrawableMaze,
     agent_state: int | None = None,
     policy: np.ndarray | None = None,
     values: np.ndarray | None = None,

@@ -7,7 +7,7 @@
 - :func:`weighted_return`, :func:`average_reward`, :func:`success_rate`: exact metrics.
 """
 
-from sb3_delayed.tabular.corridor import CorridorSolution, solve_corridor
+from sb3_delayed.tabular.corridor import CorridorSolution, corridor_cell_rewards, corridor_mdp, solve_corridor
 from sb3_delayed.tabular.evaluation import evaluate_levels, evaluate_state_levels, q_from_state_levels
 from sb3_delayed.tabular.functional_graph import FunctionalGraph
 from sb3_delayed.tabular.h_close import HCloseControl, HCloseResult
@@ -28,6 +28,8 @@ __all__ = [
     "PolicyIterationResult",
     "TabularMDP",
     "average_reward",
+    "corridor_cell_rewards",
+    "corridor_mdp",
     "evaluate_levels",
     "evaluate_state_levels",
     "geometric_optimal_policy",

@@ -56,7 +56,7 @@ def evaluate_pendulum(save_path: Path, n_episodes: int, seed: int) -> tuple[floa
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    from sb3_delayed import GSAC
+    from sb3_delayed.gsac import GSAC
 
     model = GSAC.load(save_path / f"{ENV_ID}.zip", buffer_size=1, device="cpu")
     env = make_vec_env(ENV_ID, n_envs=1, seed=seed)
@@ -77,7 +77,7 @@ def evaluate_pendulum(save_path: Path, n_episodes: int, seed: int) -> tuple[floa
 
 def solve_corridor_delays(delays: Sequence[int], gamma: float) -> tuple[list[CorridorResult], object]:
     """Delayed policy iteration on the registered corridor, once per delay (all discounts ``gamma``)."""
-    from sb3_delayed import DelayedDiscount
+    from sb3_delayed.discount import DelayedDiscount
     from sb3_delayed.tabular import DelayedPolicyIteration, success_rate
 
     corridor = gym.make(CORRIDOR_ID).unwrapped
@@ -121,7 +121,7 @@ def plot_pendulum(save_path: Path, output: Path, title: str) -> Path:
 def plot_corridor(results: Sequence[CorridorResult], corridor, gamma: float, output: Path) -> Path:
     import matplotlib.pyplot as plt
 
-    from sb3_delayed import DelayedDiscount
+    from sb3_delayed.discount import DelayedDiscount
 
     n_states = corridor.n_states
     figure, (weights_axis, success_axis) = plt.subplots(2, 1, figsize=(9, 6.5))

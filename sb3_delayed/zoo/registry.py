@@ -23,7 +23,7 @@ def delayed_algorithms() -> dict[str, type[BaseAlgorithm]]:
 
     :return: zoo name -> algorithm class
     """
-    from sb3_delayed import GSAC
+    from sb3_delayed.gsac import GSAC
 
     return {"gsac": GSAC}
 
