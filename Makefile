@@ -2,7 +2,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test lint clean
+.PHONY: install demo test lint docs clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -11,7 +11,7 @@ $(PY):
 # torch first (CPU wheel), then the package with its extras
 $(STAMP): $(PY) setup.cfg pyproject.toml
 	$(PY) -m pip install torch==2.13.0
-	$(PY) -m pip install -e ".[tests,zoo,mujoco,plots,ray]"
+	$(PY) -m pip install -e ".[tests,zoo,mujoco,plots,ray,docs]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -22,8 +22,14 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check sb3_delayed tests examples benchmarks
 
-test: $(STAMP) lint
+# the documentation site; every warning (a broken reference, a missing figure) fails the build.
+# -E: a fresh environment every time, so a warning is reported even when its page did not change
+docs: $(STAMP)
+	$(VENV)/bin/sphinx-build -E -W --keep-going -q -b html docs docs/_build/html
+	@echo "docs: docs/_build/html/index.html"
+
+test: $(STAMP) lint docs
 	$(PY) -m pytest -q --timeout=900 --durations=15 tests
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info docs/_build

@@ -1,6 +1,7 @@
 """SAC and GSAC with the same seeds and hyperparameters: one plot of both learning curves.
 
     python examples/sac_vs_gsac.py --env Pendulum-v1 --seeds 0 1 2 --timesteps 6000 --net-arch 64 64
+    python examples/sac_vs_gsac.py --tiny --out /tmp/sac_vs_gsac   # one seed, 300 steps (seconds)
 
 Writes ``results/examples/sac_vs_gsac.csv`` and ``sac_vs_gsac.png`` (deterministic evaluation return,
 median and range over seeds).
@@ -38,14 +39,21 @@ def main() -> None:
     parser.add_argument("--eval-freq", type=int, default=1000)
     parser.add_argument("--n-eval-episodes", type=int, default=5)
     parser.add_argument("--net-arch", type=int, nargs="+", default=[256, 256])
+    parser.add_argument("--learning-starts", type=int, default=1000)
     parser.add_argument("--out", default="results/examples")
+    parser.add_argument("--tiny", action="store_true",
+                        default=os.environ.get("SB3_DELAYED_EXAMPLE_TINY") == "1",
+                        help="one seed, 300 steps, small networks (also SB3_DELAYED_EXAMPLE_TINY=1)")
     args = parser.parse_args()
+    if args.tiny:  # a smoke run of the whole script, not a measurement
+        args.seeds, args.timesteps, args.eval_freq, args.n_eval_episodes = [0], 300, 150, 1
+        args.net_arch, args.learning_starts = [16, 16], 100
     th.set_num_threads(1)
     os.makedirs(args.out, exist_ok=True)
     start = time.perf_counter()
 
     # identical for both algorithms; GSAC only adds its delay
-    hyperparameters = dict(learning_starts=1000, policy_kwargs={"net_arch": args.net_arch})
+    hyperparameters = dict(learning_starts=args.learning_starts, policy_kwargs={"net_arch": args.net_arch})
     algorithms = {"SAC": lambda seed: SAC("MlpPolicy", args.env, seed=seed, **hyperparameters),
                   f"GSAC (delay {args.delay})": lambda seed: GSAC(
                       "MlpPolicy", args.env, delay=args.delay, seed=seed, **hyperparameters)}
