@@ -61,7 +61,9 @@ class DelayedDiscount:
     def __init__(
         self, gammas: Sequence[float] | np.ndarray, weights: Sequence[float] | np.ndarray | None = None
     ):
+        #: the discounts ``gamma_0 .. gamma_D``, shape (D+1,), read-only
         self.gammas: np.ndarray = check_gammas(gammas)
+        #: the criterion's weights ``w_0 .. w_D``, shape (D+1,), read-only
         self.weights: np.ndarray = check_weights(weights, self.gammas.size)
         self.gammas.setflags(write=False)
         self.weights.setflags(write=False)

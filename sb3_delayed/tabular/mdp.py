@@ -94,10 +94,15 @@ class TabularMDP:
                 raise ValueError(f"initial must have shape (n_states,) = ({n_states},), got {initial.shape}")
             _check_distribution_rows(initial[None, :], lambda _: "the start distribution", "initial")
 
+        #: S, the number of states
         self.n_states: int = int(n_states)
+        #: A, the number of actions
         self.n_actions: int = int(n_actions)
+        #: ``P(s' | s, a)`` as a CSR matrix of shape (S*A, S), row ``s*A + a``
         self.transitions: sp.csr_matrix = matrix
+        #: ``r(s, a)``, float64, shape (S, A)
         self.rewards: np.ndarray = rewards
+        #: the start distribution ``p_0``, shape (S,)
         self.initial: np.ndarray = initial
         self._successors: np.ndarray | None = None
         self._deterministic: bool | None = None
