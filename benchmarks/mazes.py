@@ -399,7 +399,8 @@ class TrainingRecorder(BaseCallback):
 
     def csv_text(self) -> str:
         buffer = io.StringIO()
-        writer = csv.DictWriter(buffer, fieldnames=["timestep", "ent_coef", "train_return"], lineterminator="\n")
+        columns = ["timestep", "ent_coef", "train_return"]
+        writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
         writer.writeheader()
         writer.writerows(self.rows)
         return buffer.getvalue()

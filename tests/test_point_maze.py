@@ -204,3 +204,22 @@ def test_bad_arguments_raise_value_error(kwargs, match):
         arguments.update(best_goal_cell=(1, 1), deceptive_goal_cell=(1, 1))
     with pytest.raises(ValueError, match=match):
         DeceptivePointMazeEnv(**arguments)
+
+
+@pytest.mark.parametrize("env_id", ["sb3_delayed/UMaze-v0", "sb3_delayed/SMaze-v0"])
+def test_restore_observation_puts_the_ball_in_that_state(env_id):
+    env = gym.make(env_id, goal_payment="every_step").unwrapped
+    env.reset(seed=0)
+    moving = np.array([1.2, -0.3, 0.5, -0.25])
+    assert np.allclose(env.restore_observation(moving), moving, atol=1e-6)
+    assert env.absorbed_at is None
+    obs, reward, _, _, info = env.step(np.zeros(2, dtype=np.float32))
+    assert not np.allclose(obs[:2], moving[:2]) and reward == 0.0 and info["goal"] is None
+    # a ball at rest on a goal's centre is that goal's absorbing state: it keeps paying, nothing moves
+    goal = env.goal_positions["deceptive"]
+    held = env.restore_observation(np.array([goal[0], goal[1], 0.0, 0.0], dtype=np.float32))
+    assert env.absorbed_at == "deceptive"
+    obs, reward, _, _, info = env.step(np.ones(2, dtype=np.float32))
+    assert reward == 0.8 and info["goal"] == "deceptive" and np.allclose(obs, held)
+    with pytest.raises(ValueError, match="4 finite numbers"):
+        env.restore_observation(np.array([0.0, 0.0, np.nan, 0.0]))

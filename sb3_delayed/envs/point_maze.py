@@ -334,6 +334,27 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
         self.absorbed_at = None
         return self._observation(), {"reset_cell": cell}
 
+    def restore_observation(self, observation: np.ndarray) -> np.ndarray:
+        """
+        Put the ball in the state an observation describes (after ``reset``), e.g. a replay-buffer state.
+
+        The observation ``(x, y, vx, vy)`` is the whole state: a ball at rest on a goal's centre is that
+        goal's absorbing state. Returns the observation of the restored state.
+
+        :param observation: ``(x, y, vx, vy)``
+        """
+        observation = np.asarray(observation, dtype=float)
+        if observation.shape != (4,) or not np.all(np.isfinite(observation)):
+            raise ValueError(f"observation must be 4 finite numbers (x, y, vx, vy), got {observation}")
+        position, velocity = observation[:2], observation[2:]
+        self.absorbed_at = None
+        if not np.any(velocity):
+            for name, goal_position in self.goal_positions.items():
+                if np.allclose(position, goal_position, atol=1e-5):
+                    self.absorbed_at = name
+        self.point_env.set_state(position, velocity)
+        return self._observation()
+
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         if self.absorbed_at is not None:
             if self.goal_payment == "every_step":

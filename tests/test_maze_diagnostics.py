@@ -1,0 +1,78 @@
+"""The maze diagnostic: Monte Carlo values, accuracy statistics, buffer outcomes, and a tiny end-to-end run."""
+
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from benchmarks import maze_diagnostics, mazes  # noqa: E402
+from sb3_delayed import GSAC, DelayedDiscount  # noqa: E402
+
+
+def test_episode_goals_labels_every_transition_by_its_episodes_first_goal():
+    rewards = np.array([0, 0, 0.8, 0.8, 0, 1.0, 1.0, 0, 0, 0.0])
+    dones = np.array([0, 0, 0, 1, 0, 0, 1, 0, 1, 0])
+    outcome = maze_diagnostics.episode_goals(rewards, dones, best_reward=1.0)
+    # episode 1 reached the deceptive goal, episode 2 the best one, episode 3 none, the last is unfinished
+    assert outcome.tolist() == [0, 0, 0, 0, 1, 1, 1, -1, -1, -1]
+
+
+def test_accuracy_rows_of_a_perfect_and_of_a_reversed_critic():
+    mc = np.array([[1.0, 10.0], [2.0, 20.0], [3.0, 30.0], [4.0, 40.0]])
+    groups = np.array([0, 1, 2, 3])
+    exact = maze_diagnostics.accuracy_rows({"q": mc, "mc": mc, "mc_entropy": 0 * mc}, groups)
+    assert [float(row["relative_error"]) for row in exact] == [0.0, 0.0]
+    assert [float(row["spearman"]) for row in exact] == [1.0, 1.0]
+    reversed_q = mc[::-1] * 2
+    rows = maze_diagnostics.accuracy_rows({"q": reversed_q, "mc": mc, "mc_entropy": 0 * mc}, groups)
+    assert [float(row["spearman"]) for row in rows] == [-1.0, -1.0]
+    # level 0: |8-1| + |6-2| + |4-3| + |2-4| = 14 over sum |mc| = 10
+    assert float(rows[0]["relative_error"]) == pytest.approx(1.4)
+
+
+def test_monte_carlo_reward_part_from_an_absorbing_goal_is_the_phi_sum():
+    env_id = "sb3_delayed/UMaze-v0"
+    model = GSAC("MlpPolicy", gym.make(env_id, goal_payment="every_step"), delay=1, gammas=[0.9, 0.8], seed=0)
+    envs = maze_diagnostics.make_envs(env_id, 2, {"goal_payment": "every_step"}, seed=0)
+    goal = envs[0].goal_positions["best"]
+    starts = np.array([env.restore_observation(np.array([*goal, 0.0, 0.0])) for env in envs])
+    horizon = 50
+    values = maze_diagnostics.monte_carlo_values(model, envs, starts, horizon, ent_coef=0.1)
+    phi = DelayedDiscount([0.9, 0.8]).phi(horizon)
+    # the held best goal pays 1.0 at every step, whatever the actions
+    assert np.allclose(values["mc_reward"], np.tile(phi.sum(axis=1), (2, 1)))
+    assert values["q"].shape == values["mc"].shape == (2, 2)
+    assert np.all(np.isfinite(values["mc"]))
+
+
+def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
+    arguments = ["--steps", "240", "--seeds", "0", "--episodes-per-cell", "1", "--out", str(tmp_path)]
+    arguments += ["--mazes", "UMaze", "--algos", "sac_g995", "gsac", "--goal-payment", "every_step"]
+    mazes.main(arguments + ["--checkpoint-every", "120"])
+    for arm in ("sac_g995", "gsac"):
+        model_dir = tmp_path / "models" / "UMaze" / arm / "seed_0"
+        assert {p.name for p in model_dir.iterdir()} == {"step_120.zip", "step_240.zip", "replay_buffer.pkl"}
+        assert (tmp_path / "runs" / "UMaze" / arm / "seed_0" / "training.csv").is_file()
+    settings = mazes.checked_hyperparams("sb3_delayed/UMaze-v0", mazes.REPO_ROOT / "zoo_hyperparams")
+    assert settings["sac_g995"]["gamma"] == 0.995 and "delay" not in settings["sac_g995"]
+    small = ["--out", str(tmp_path), "--horizon", "20", "--rollouts", "1", "--buffer-states", "2"]
+    maze_diagnostics.main(small)
+    accuracy = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "critic_accuracy.csv")
+    # 2 arms x 2 checkpoints x 2 sources, levels: SAC 1, GSAC 2
+    assert len(accuracy) == 2 * 2 * (1 + 2)
+    preference = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "preference.csv")
+    contested = maze_diagnostics.contested_cells(tmp_path, "UMaze")
+    assert len(contested) == 4
+    assert len(preference) == 2 * len(contested) * (1 + 2)
+    buffer = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "buffer.csv")
+    assert len(buffer) == 2 * 2 * len(contested)
+    assert sum(int(row["transitions"]) for row in buffer if row["timestep"] == "120") <= 4 * 120
+    assert (tmp_path / "diagnostics" / "critic_accuracy.png").stat().st_size > 0
+    # resumed: nothing is recomputed
+    stamp = (tmp_path / "diagnostics" / "preference.csv").stat().st_mtime_ns
+    maze_diagnostics.main(small)
+    assert (tmp_path / "diagnostics" / "preference.csv").stat().st_mtime_ns == stamp
