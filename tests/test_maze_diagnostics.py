@@ -1,4 +1,4 @@
-"""The maze diagnostic: Monte Carlo values, accuracy statistics, buffer outcomes, and a tiny end-to-end run."""
+"""The maze diagnostic: Monte Carlo values, accuracy statistics, buffer outcomes, a tiny end-to-end run."""
 
 import sys
 from pathlib import Path
