@@ -45,6 +45,9 @@ def test_gamma_equal_to_first_discount_is_accepted():
 def test_action_space_must_be_box():
     with pytest.raises(ValueError, match="Box action space"):
         GSAC("MlpPolicy", "CartPole-v1", **SMALL)
+    # SAC raises AssertionError there: callers written for SAC catch GSAC's error too
+    with pytest.raises(AssertionError, match="Box action space"):
+        GSAC("MlpPolicy", "CartPole-v1", **SMALL)
 
 
 def test_n_steps_with_dict_observations():

@@ -52,6 +52,11 @@ def _check_delay_weights(delay_weights: Sequence[float] | None, delay: int) -> l
     return values.tolist()
 
 
+class UnsupportedSpaceError(ValueError, AssertionError):
+    """An action space GSAC cannot use. Both a ``ValueError`` (with a clear message) and the
+    ``AssertionError`` that SB3's ``SAC`` raises, so callers written for either catch it."""
+
+
 #: Weight of the actor's entropy term: per step of reward (the paper) or per unit of criterion mass.
 ENTROPY_SCALES = ("step", "mass")
 
@@ -187,7 +192,8 @@ class GSAC(SAC):
         except AssertionError as error:
             action_space = getattr(self, "action_space", None)
             if action_space is not None and not isinstance(action_space, spaces.Box):
-                raise ValueError(f"GSAC needs a Box action space (env), got {action_space}") from error
+                message = f"GSAC needs a Box action space (env), got {action_space}"
+                raise UnsupportedSpaceError(message) from error
             raise
         if _init_setup_model:
             self._setup_model()
