@@ -129,6 +129,40 @@ class DelayedDiscount:
         """``sum_t eta(t) = sum_d w_d prod_{i<=d} 1/(1 - gamma_i)``."""
         return float(self.weights @ self.level_masses())
 
+    @classmethod
+    def toward_geometric(cls, gamma: float, target_gamma: float, delay: int) -> DelayedDiscount:
+        """A monotone criterion close to the geometric discount ``target_gamma^t`` whose levels all
+        bootstrap with the smaller ``gamma``.
+
+        For equal discounts ``sum_{K>=0} delta^K Phi_K(t) = (gamma / (1 - delta))^t / (1 - delta)``, so with
+        ``delta = 1 - gamma / target_gamma`` the weights ``w_K = (1 - delta) delta^K``, ``K = 0..delay``,
+        give ``eta(t) -> target_gamma^t`` as the delay grows (the truncation only removes weight at late t;
+        ``geometric_deviation`` says how much). ``eta`` is decreasing: no hump, so no time inconsistency
+        of the kind ``L_D`` has. Use its weights as GSAC's ``delay_weights``, with
+        ``gammas=[gamma] * (delay + 1)``.
+
+        :param gamma: the discount of every level, in (0, 1)
+        :param target_gamma: the geometric discount to approach, in (gamma, 1)
+        :param delay: D >= 0 (D = 0 is the geometric discount ``gamma`` itself)
+        """
+        check_gammas([gamma, target_gamma], name="(gamma, target_gamma)")
+        if not target_gamma > gamma:
+            raise ValueError(f"target_gamma must be larger than gamma, got {target_gamma} <= {gamma}")
+        if isinstance(delay, bool) or int(delay) != delay or delay < 0:
+            raise ValueError(f"delay must be an integer >= 0, got {delay!r}")
+        delta = 1.0 - gamma / target_gamma
+        weights = (1.0 - delta) * delta ** np.arange(int(delay) + 1)
+        return cls([gamma] * (int(delay) + 1), weights)
+
+    def geometric_deviation(self, target_gamma: float, horizon: int = 400) -> float:
+        """``max_{t < horizon} |eta(t) / target_gamma^t - 1|``: how far ``eta`` is from ``target_gamma^t``."""
+        check_gammas([target_gamma], name="target_gamma")
+        horizon = int(horizon)
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        reference = target_gamma ** np.arange(horizon)
+        return float(np.max(np.abs(self.eta(horizon) / reference - 1.0)))
+
     def __repr__(self) -> str:
         return f"DelayedDiscount(gammas={self.gammas.tolist()}, weights={self.weights.tolist()})"
 

@@ -124,3 +124,32 @@ def test_bad_horizons_raise():
     with pytest.raises(ValueError, match="n must be"):
         discount.gamma_power(-2)
     assert discount.phi(0).shape == (2, 0)
+
+
+def test_toward_geometric_weights_give_a_decreasing_eta_near_the_target():
+    # the numbers of SPEC section 8: gamma 0.99, target 0.995, over t < 400
+    deviations = {}
+    for delay in (3, 5, 7):
+        discount = DelayedDiscount.toward_geometric(0.99, 0.995, delay)
+        delta = 1 - 0.99 / 0.995
+        assert np.allclose(discount.weights, (1 - delta) * delta ** np.arange(delay + 1))
+        assert np.allclose(discount.gammas, 0.99)
+        assert np.all(np.diff(discount.eta(400)) < 0)
+        deviations[delay] = discount.geometric_deviation(0.995, 400)
+    assert 0.14 < deviations[3] < 0.15 and 0.017 < deviations[5] < 0.018 and 0.0012 < deviations[7] < 0.0013
+    # the untruncated series is exactly the target geometric discount
+    delta = 1 - 0.9 / 0.95
+    series = sum((1 - delta) * delta**k * DelayedDiscount([0.9] * (k + 1), None).eta(30) for k in range(60))
+    assert np.allclose(series, 0.95 ** np.arange(30), rtol=1e-10)
+    # delay 0: the geometric discount gamma, scaled by 1 - delta
+    geometric = DelayedDiscount.toward_geometric(0.9, 0.95, 0)
+    assert np.allclose(geometric.eta(5), (1 - delta) * 0.9 ** np.arange(5))
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [((0.99, 0.98, 3), "larger than gamma"), ((0.99, 1.0, 3), "inside"), ((0.99, 0.995, -1), "delay")],
+)
+def test_toward_geometric_bad_arguments(args, match):
+    with pytest.raises(ValueError, match=match):
+        DelayedDiscount.toward_geometric(*args)
