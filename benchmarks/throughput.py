@@ -1,9 +1,14 @@
-"""Training throughput of SB3's SAC and GSAC (delay 0, 1, 2; both critic layouts), side by side.
+"""Training throughput of SB3's SAC, SBX's SAC (JAX) and GSAC (delay 0, 1, 2; both layouts), side by side.
 
 Every model is built with the same networks (256, 256), batch 256, train_freq 1 and gradient_steps 1,
 warmed up past ``learning_starts``, then timed for ``--steps`` environment steps per round. The
 algorithms are alternated inside each round (in a rotated order) so that a varying machine load
-hits all of them alike; ratios to SAC are taken within a round and their median is reported.
+hits all of them alike; ratios to SAC (and to SBX SAC) are taken within a round and their median is
+reported. The process runs on one CPU core (``--cpu``; every arm alike, so that neither JAX's asynchronous
+dispatch nor a second BLAS thread can use the other core), with one torch thread and XLA's CPU client
+restricted to one thread (``XLA_FLAGS``, set before JAX is imported). The SBX arm needs the ``perf``
+extra (``pip install .[perf]``, i.e. ``sbx-rl``); without JAX it is skipped with a message. GSAC's
+``fast_update`` (the default) is timed; ``--reference`` adds GSAC delay 0 with the reference step.
 Peak memory is the peak resident set size of a fresh process per algorithm whose replay buffer
 (``--buffer-size`` transitions) has been written in full, after a few hundred updates.
 
@@ -16,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import importlib.util
 import json
 import os
 import subprocess
@@ -37,18 +43,25 @@ from tqdm import tqdm  # noqa: E402
 
 from sb3_delayed import GSAC  # noqa: E402
 
+# one XLA CPU thread (must be set before jax is imported, which happens only for the SBX arm, so
+# that the other arms' processes do not carry JAX's memory)
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+HAVE_SBX = all(importlib.util.find_spec(module) is not None for module in ("jax", "sbx"))
+
 # name -> GSAC arguments (None: SB3's SAC). GSAC's Adam runs fused by default; "SAC fused" gives
 # stock SAC the same optimizer option, to show how much of a ratio that option explains.
 ALGORITHMS: dict[str, dict | None] = {
     "SAC": None,
     "SAC fused": None,
+    "SBX SAC": None,
     "GSAC d0": dict(delay=0),
     "GSAC d1 separate": dict(delay=1, critic_layout="separate"),
     "GSAC d1 shared": dict(delay=1, critic_layout="shared"),
     "GSAC d2 separate": dict(delay=2, critic_layout="separate"),
     "GSAC d2 shared": dict(delay=2, critic_layout="shared"),
 }
-TARGETS = {"GSAC d0": 1.0, "GSAC d1 shared": 0.95, "GSAC d1 separate": 0.75}
+TARGETS = {"GSAC d0": 1.5, "GSAC d1 shared": 1.3, "GSAC d1 separate": 1.0}
+REFERENCE_ARM = "GSAC d0 reference"
 
 
 def make_model(name: str, env_id: str, learning_starts: int, buffer_size: int, seed: int = 0):
@@ -62,7 +75,11 @@ def make_model(name: str, env_id: str, learning_starts: int, buffer_size: int, s
         seed=seed,
         verbose=0,
     )
-    options = ALGORITHMS[name]
+    if name == "SBX SAC":
+        from sbx import SAC as SBXSAC
+
+        return SBXSAC("MlpPolicy", env_id, **common)
+    options = {**ALGORITHMS[name], "fast_update": False} if name == REFERENCE_ARM else ALGORITHMS[name]
     if options is None:
         if name == "SAC fused":
             common["policy_kwargs"] = {**common["policy_kwargs"], "optimizer_kwargs": {"fused": True}}
@@ -85,10 +102,12 @@ def memory_child(name: str, env_id: str, buffer_size: int, learning_starts: int)
     print(json.dumps({"peak_rss_mib": int(fields["VmHWM"].split()[0]) / 1024}))
 
 
-def measure_memory(names: list[str], env_id: str, buffer_size: int, learning_starts: int) -> dict[str, float]:
+def measure_memory(
+    names: list[str], env_id: str, buffer_size: int, learning_starts: int, cpu: int
+) -> dict[str, float]:
     peaks = {}
     for name in names:
-        command = [sys.executable, __file__, "--memory-child", name, "--envs", env_id,
+        command = [sys.executable, __file__, "--memory-child", name, "--envs", env_id, "--cpu", str(cpu),
                    "--buffer-size", str(buffer_size), "--learning-starts", str(learning_starts)]
         output = subprocess.run(command, check=True, capture_output=True, text=True).stdout
         peaks[name] = json.loads(output.strip().splitlines()[-1])["peak_rss_mib"]
@@ -105,8 +124,17 @@ def main() -> None:
     parser.add_argument("--out", default="results/throughput")
     parser.add_argument("--note", default="the machine was shared with other jobs",
                         help="what else ran on the machine, written to COMMAND.txt")
+    parser.add_argument("--algorithms", nargs="+", default=None, choices=[*ALGORITHMS, REFERENCE_ARM],
+                        help="arms to run (default: all of ALGORITHMS, SBX SAC if installed)")
+    parser.add_argument("--reference", action="store_true",
+                        help=f"add {REFERENCE_ARM!r} (GSAC delay 0, fast_update=False)")
+    parser.add_argument("--cpu", type=int, default=0,
+                        help="run on this CPU core only (every arm and memory child alike); -1: no pinning")
+    parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory processes")
     parser.add_argument("--memory-child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.cpu >= 0:
+        os.sched_setaffinity(0, {args.cpu})
     if args.memory_child is not None:
         memory_child(args.memory_child, args.envs[0], args.buffer_size, args.learning_starts)
         return
@@ -114,7 +142,12 @@ def main() -> None:
     th.set_num_threads(1)
     os.makedirs(args.out, exist_ok=True)
     start = time.perf_counter()
-    names = list(ALGORITHMS)
+    names = list(args.algorithms or ALGORITHMS)
+    if args.reference and REFERENCE_ARM not in names:
+        names.append(REFERENCE_ARM)
+    if "SBX SAC" in names and not HAVE_SBX:
+        print("SBX SAC skipped: jax / sbx-rl are not installed (pip install .[perf])")
+        names.remove("SBX SAC")
     rows, memory_rows = [], []
     for env_id in args.envs:
         models = {}
@@ -130,46 +163,54 @@ def main() -> None:
                 rows.append({"env": env_id, "round": round_index, "algorithm": name,
                              "steps_per_s": args.steps / wall, "cpu_steps_per_s": args.steps / cpu})
         del models
-        peaks = measure_memory(names, env_id, args.buffer_size, args.learning_starts)
+        if args.no_memory:
+            continue
+        peaks = measure_memory(names, env_id, args.buffer_size, args.learning_starts, args.cpu)
         memory_rows += [{"env": env_id, "algorithm": k, "peak_rss_mib": mib} for k, mib in peaks.items()]
 
     with open(os.path.join(args.out, "throughput.csv"), "w", newline="") as file:
         writer = csv.DictWriter(file, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    with open(os.path.join(args.out, "memory.csv"), "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=list(memory_rows[0]))
-        writer.writeheader()
-        writer.writerows(memory_rows)
+    if memory_rows:
+        with open(os.path.join(args.out, "memory.csv"), "w", newline="") as file:
+            writer = csv.DictWriter(file, fieldnames=list(memory_rows[0]))
+            writer.writeheader()
+            writer.writerows(memory_rows)
     with open(os.path.join(args.out, "COMMAND.txt"), "w") as file:
         command = " ".join(arg if " " not in arg else repr(arg) for arg in sys.argv)
         file.write(f"python {command}\n")
-        file.write(f"torch threads: {th.get_num_threads()}; CPU count: {os.cpu_count()}; {args.note}\n")
+        pinned = f"pinned to CPU {args.cpu}" if args.cpu >= 0 else "not pinned"
+        file.write(f"torch threads: {th.get_num_threads()}; CPU count: {os.cpu_count()}, {pinned}; "
+                   f"XLA_FLAGS={os.environ.get('XLA_FLAGS')!r}; {args.note}\n")
 
-    def ratio(env_id: str, name: str, key: str) -> float:
+    def ratio(env_id: str, name: str, key: str, base: str) -> float:
         per_round = []
         for round_index in range(args.rounds):
             value = {r["algorithm"]: r[key] for r in rows if r["env"] == env_id and r["round"] == round_index}
-            per_round.append(value[name] / value["SAC"])
+            per_round.append(value[name] / value[base])
         return float(np.median(per_round))
 
+    with_sbx = "SBX SAC" in names
     summary = []
     header = (f"{'env':<12} {'algorithm':<18} {'steps/s':>8} {'x SAC (wall)':>12} {'x SAC (cpu)':>11} "
-              f"{'target':>6} {'peak MiB':>9} {'x SAC':>6}")
+              f"{'x SBX':>6} {'target':>6} {'peak MiB':>9} {'x SAC':>6}")
     print(header)
     for env_id in args.envs:
         peaks = {r["algorithm"]: r["peak_rss_mib"] for r in memory_rows if r["env"] == env_id}
         for name in names:
             speeds = [r["steps_per_s"] for r in rows if r["env"] == env_id and r["algorithm"] == name]
             speed = float(np.median(speeds))
+            peak = peaks.get(name, float("nan"))
             entry = {"env": env_id, "algorithm": name, "steps_per_s": speed,
-                     "ratio_wall": ratio(env_id, name, "steps_per_s"),
-                     "ratio_cpu": ratio(env_id, name, "cpu_steps_per_s"),
-                     "peak_rss_mib": peaks[name], "memory_ratio": peaks[name] / peaks["SAC"]}
+                     "ratio_wall": ratio(env_id, name, "steps_per_s", "SAC"),
+                     "ratio_cpu": ratio(env_id, name, "cpu_steps_per_s", "SAC"),
+                     "ratio_sbx_wall": ratio(env_id, name, "steps_per_s", "SBX SAC") if with_sbx else np.nan,
+                     "peak_rss_mib": peak, "memory_ratio": peak / peaks.get("SAC", float("nan"))}
             summary.append(entry)
             target = f"{TARGETS[name]:.2f}" if name in TARGETS else ""
             print(f"{env_id:<12} {name:<18} {speed:8.1f} {entry['ratio_wall']:12.3f} "
-                  f"{entry['ratio_cpu']:11.3f} {target:>6} {entry['peak_rss_mib']:9.0f} "
+                  f"{entry['ratio_cpu']:11.3f} {entry['ratio_sbx_wall']:6.3f} {target:>6} {peak:9.0f} "
                   f"{entry['memory_ratio']:6.3f}")
     with open(os.path.join(args.out, "summary.csv"), "w", newline="") as file:
         writer = csv.DictWriter(file, fieldnames=list(summary[0]))

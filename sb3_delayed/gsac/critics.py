@@ -54,13 +54,10 @@ class StackedLinear(nn.Module):
         """
         weight = self.weight if weight is None else weight
         bias = self.bias if bias is None else bias
-        n_members = weight.shape[0]
         if inputs.dim() == 2:
-            # shared input: one (B, in) x (in, E*out) GEMM instead of E small ones
-            batch_size = inputs.shape[0]
-            flat_weight = weight.permute(1, 0, 2).reshape(self.in_features, n_members * self.out_features)
-            output = inputs @ flat_weight
-            return output.view(batch_size, n_members, self.out_features).transpose(0, 1) + bias
+            # shared input, broadcast to every member without a copy: the output is contiguous
+            # (E, B, out), so the next layers and their backward need no layout copies either
+            inputs = inputs.expand(weight.shape[0], *inputs.shape)
         # y_e = b_e + x_e @ W_e for every member e at once
         return th.baddbmm(bias, inputs, weight)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import numbers
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -13,6 +13,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -21,6 +22,7 @@ from stable_baselines3.common.utils import polyak_update
 from sb3_delayed.discount import DelayedDiscount, check_gammas, check_weights
 from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer
 from sb3_delayed.gsac.critics import CRITIC_LAYOUTS, VectorizedCritic
+from sb3_delayed.gsac.fast import ForeachPolyak, TensorReplaySampler, squashed_gaussian
 from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
 
 SelfGSAC = TypeVar("SelfGSAC", bound="GSAC")
@@ -91,6 +93,13 @@ class GSAC(SAC):
         weight mass relative to level 0, ``M = sum_d w_d prod_{1<=i<=d} 1 / (1 - gamma_i)`` (the actor
         maximises ``sum_d w_d Q_d / M - alpha * log pi``), i.e. SAC's trade-off between reward and entropy
         per unit of discount mass. The critics' targets are the same for both. ``delay=0``: no difference.
+    :param fast_update: Run the update of ``train`` with less work per step (replay batches gathered from
+        tensor views of the buffer, the tanh-Gaussian sample and log-probability without distribution
+        objects, the temperature's gradient without autograd, one ``_foreach`` Polyak update, losses logged
+        as tensors); the same losses and updated weights as the straightforward step (``False``, kept as the
+        reference: ``_train_reference``). gSDE always takes the reference step.
+    :param compile_update: ``torch.compile`` the update's loss computations (forward and backward; needs a
+        C++ compiler; the first steps compile). Only with ``fast_update``.
     :param n_steps: Window length of the exact delayed n-step targets (``DelayedNStepReplayBuffer``);
         not supported with dict observations.
 
@@ -117,6 +126,8 @@ class GSAC(SAC):
         critic_layout: str = "separate",
         normalize_levels: bool = True,
         entropy_scale: str = "step",
+        fast_update: bool = True,
+        compile_update: bool = False,
         learning_rate: float | Schedule = 3e-4,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
@@ -157,6 +168,13 @@ class GSAC(SAC):
         if entropy_scale not in ENTROPY_SCALES:
             raise ValueError(f"entropy_scale must be one of {ENTROPY_SCALES}, got {entropy_scale!r}")
         self.entropy_scale = entropy_scale
+        for name, value in (("fast_update", fast_update), ("compile_update", compile_update)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{name} must be a bool, got {value!r}")
+        if compile_update and not fast_update:
+            raise ValueError("compile_update=True needs fast_update=True (it compiles the fast step)")
+        self.fast_update = bool(fast_update)
+        self.compile_update = bool(compile_update)
         _check_int(n_steps, "n_steps", 1)
         try:
             super().__init__(
@@ -263,10 +281,20 @@ class GSAC(SAC):
         n_levels = self.delay + 1
         return replay_data.rewards.expand(-1, n_levels), self._gamma_matrix.unsqueeze(0)
 
-    def _critic_targets(self, replay_data: Any, ent_coef: th.Tensor) -> th.Tensor:
-        """Soft targets of every level for a replay batch, ``(B, D+1)``, in reward units (``Q_d``)."""
+    def _critic_targets(
+        self,
+        replay_data: Any,
+        ent_coef: th.Tensor,
+        next_actions: th.Tensor | None = None,
+        next_log_prob: th.Tensor | None = None,
+    ) -> th.Tensor:
+        """Soft targets of every level for a replay batch, ``(B, D+1)``, in reward units (``Q_d``).
+
+        ``next_actions`` and ``next_log_prob`` (``(B, A)``, ``(B,)``): the actor's sample at the next
+        observations, drawn here when not given."""
         level_rewards, bootstrap_weights = self._level_terms(replay_data)
-        next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
+        if next_actions is None or next_log_prob is None:
+            next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
         # V_i(s') = min_j Qbar_{i,j}(s', a') - alpha * log pi(a'|s'),  (D+1, B)
         next_q_values = self.critic_target(replay_data.next_observations, next_actions)
         next_min_q = next_q_values.min(dim=1).values / self._level_scales[:, None]
@@ -309,6 +337,13 @@ class GSAC(SAC):
             )
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        if self._fast_step_applies():
+            self._train_fast(gradient_steps, batch_size)
+        else:
+            self._train_reference(gradient_steps, batch_size)
+
+    def _train_reference(self, gradient_steps: int, batch_size: int = 64) -> None:
+        """The straightforward update (SB3 SAC's ``train`` with D+1 levels): the reference of the fast one."""
         # Switch to train mode (this affects batch norm / dropout)
         self.policy.set_training_mode(True)
         optimizers = [self.actor.optimizer, self.critic.optimizer]
@@ -415,6 +450,185 @@ class GSAC(SAC):
         if len(ent_coef_losses) > 0:
             self.logger.record("train/ent_coef_loss", np.mean(ent_coef_losses))
 
+    def _fast_step_applies(self) -> bool:
+        """Whether ``train`` takes the fast step (``fast_update``, no gSDE, SB3's squashed Gaussian actor)."""
+        return (
+            getattr(self, "fast_update", True)
+            and not self.use_sde
+            and isinstance(self.actor.action_dist, SquashedDiagGaussianDistribution)
+        )
+
+    def _fast_state(self) -> dict[str, Any]:
+        """Objects the fast step reuses, rebuilt when the policy or the replay buffer is replaced."""
+        cache = getattr(self, "_fast_cache", None)
+        key = (id(self.policy), id(self.replay_buffer), self._vec_normalize_env is None)
+        if cache is None or cache["key"] != key:
+            use_sampler = self._vec_normalize_env is None and TensorReplaySampler.supports(self.replay_buffer)
+            cache = {
+                "key": key,
+                "sampler": TensorReplaySampler(self.replay_buffer, self.device) if use_sampler else None,
+                "polyak": ForeachPolyak(
+                    list(self.critic.parameters()), list(self.critic_target.parameters())
+                ),
+            }
+            self._fast_cache = cache
+        return cache
+
+    def _check_finite(self, what: Callable[[int], str], values: th.Tensor, update_index: int) -> None:
+        """One read of ``isfinite(values).all()``; names the first non-finite entry only when there is one."""
+        if not bool(th.isfinite(values).all()):
+            flat = values.detach().reshape(-1).tolist()
+            entry = next(index for index, value in enumerate(flat) if not math.isfinite(value))
+            self._raise_if_not_finite(what(entry), flat[entry], update_index)
+
+    def _fast_targets(self, replay_data: Any, ent_coef: th.Tensor, next_noise: th.Tensor) -> th.Tensor:
+        """Targets of every level in trained units ``(D+1, 1, B)`` from the actor's sample at s'."""
+        with th.no_grad():
+            next_mean, next_log_std, _ = self.actor.get_action_dist_params(replay_data.next_observations)
+            epsilon = self.actor.action_dist.epsilon
+            next_actions, next_log_prob = squashed_gaussian(next_mean, next_log_std, epsilon, next_noise)
+            target_q_values = self._critic_targets(replay_data, ent_coef, next_actions, next_log_prob)
+            # trained units: q_d = Q_d * scale_d
+            return (target_q_values * self._level_scales).T.unsqueeze(1)
+
+    def _fast_critic_losses(
+        self, replay_data: Any, target_q_scaled: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """Critic loss of every level ``(D+1,)`` and the mean value of every level (reward units)."""
+        current_q_values = self.critic(replay_data.observations, replay_data.actions)
+        # critic loss of level d: 0.5 * sum_j mean_b (q_{d,j} - target_d)^2
+        level_losses = 0.5 * (current_q_values - target_q_scaled).pow(2).mean(dim=2).sum(dim=1)
+        return level_losses, current_q_values.detach().mean(dim=(1, 2)) / self._level_scales
+
+    def _fast_actor_loss(
+        self, observations: th.Tensor, noise: th.Tensor, ent_coef: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """Actor loss and the (detached) log-probabilities ``(B, 1)`` of the actor's sample at s."""
+        mean_actions, log_std, _ = self.actor.get_action_dist_params(observations)
+        actions_pi, log_prob = squashed_gaussian(mean_actions, log_std, self.actor.action_dist.epsilon, noise)
+        log_prob = log_prob.reshape(-1, 1)
+        # actor loss = E[alpha * log pi(a|s) - sum_d w_d min_j Q_{d,j}(s, a)], a ~ pi(.|s)
+        q_values_pi = self.critic(observations, actions_pi, levels=self._actor_levels, detach_weights=True)
+        min_qf_pi = q_values_pi.min(dim=1).values / self._level_scales[self._actor_levels, None]
+        weighted_q_pi = self._actor_value_term(min_qf_pi, self._actor_levels)
+        actor_loss = (ent_coef * log_prob - weighted_q_pi.reshape(-1, 1)).mean()
+        return actor_loss, log_prob.detach()
+
+    def _fast_steps(self) -> dict[str, Callable]:
+        """The three loss computations of the fast step, compiled with ``torch.compile`` if asked."""
+        state = self._fast_state()
+        if "steps" not in state:
+            steps = {
+                "targets": self._fast_targets,
+                "critic_losses": self._fast_critic_losses,
+                "actor_loss": self._fast_actor_loss,
+            }
+            if self.compile_update:
+                steps = {name: th.compile(step, dynamic=False) for name, step in steps.items()}
+            state["steps"] = steps
+        return state["steps"]
+
+    def _train_fast(self, gradient_steps: int, batch_size: int = 64) -> None:
+        """``_train_reference`` with less work per step: the same batches, draws, losses and updates.
+
+        The actor's sample at s is drawn first (as in the reference) but its forward pass runs after the
+        critic update, next to the actor loss that needs it: the actor's weights are the same then, so
+        are its actions, and the temperature's update (whose inputs do not change either) comes last.
+        """
+        self.policy.set_training_mode(True)
+        optimizers = [self.actor.optimizer, self.critic.optimizer]
+        if self.ent_coef_optimizer is not None:
+            optimizers += [self.ent_coef_optimizer]
+        self._update_learning_rate(optimizers)
+
+        n_levels = self.delay + 1
+        state = self._fast_state()
+        steps = self._fast_steps()
+        sampler: TensorReplaySampler | None = state["sampler"]
+        learn_ent_coef = self.ent_coef_optimizer is not None and self.log_ent_coef is not None
+        action_shape = (batch_size, *self.action_space.shape)  # type: ignore[misc]
+        # per step: level losses (D+1), level values (D+1), actor loss, alpha[, alpha loss]
+        logs = []
+
+        for gradient_step in range(gradient_steps):
+            update_index = self._n_updates + gradient_step
+            if sampler is not None:
+                replay_data = sampler.sample(batch_size)
+            else:
+                replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            # the reference's two draws, in its order: the actor's sample at s, then at s'
+            noise = th.empty(action_shape, device=self.device).normal_()
+            next_noise = th.empty(action_shape, device=self.device).normal_()
+
+            if learn_ent_coef:
+                assert self.log_ent_coef is not None
+                ent_coef = th.exp(self.log_ent_coef.detach())
+            else:
+                ent_coef = self.ent_coef_tensor
+
+            target_q_scaled = steps["targets"](replay_data, ent_coef, next_noise)
+            level_losses, level_q = steps["critic_losses"](replay_data, target_q_scaled)
+            self._check_finite(lambda level: f"the critic loss of level {level}", level_losses, update_index)
+
+            active = self._active_levels(update_index)
+            frozen_levels = [level for level in range(n_levels) if not active[level]]
+            if frozen_levels:
+                critic_loss = level_losses[th.tensor(active, device=level_losses.device)].sum()
+            else:
+                critic_loss = level_losses.sum()
+            # Optimize the critic (levels not due for an update are kept as they were)
+            saved = []
+            if frozen_levels:
+                saved = self._snapshot_levels(self.critic, frozen_levels, self.critic.optimizer)
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+            self._restore(saved)
+
+            actor_loss, log_prob = steps["actor_loss"](replay_data.observations, noise, ent_coef)
+            self._check_finite(lambda _: "the actor loss", actor_loss, update_index)
+            self.actor.optimizer.zero_grad()
+            actor_loss.backward()
+            self.actor.optimizer.step()
+
+            entries = [level_losses.detach(), level_q, actor_loss.detach().reshape(1)]
+            entries.append(ent_coef.detach().reshape(1))
+            if learn_ent_coef:
+                assert self.log_ent_coef is not None and self.ent_coef_optimizer is not None
+                entropy_error = log_prob + self.target_entropy
+                with th.no_grad():
+                    entries.append(-(self.log_ent_coef * entropy_error).mean().reshape(1))
+                # gradient of -(log_alpha * error).mean() with respect to log_alpha, without autograd
+                self.log_ent_coef.grad = -entropy_error.mean().reshape(1)
+                self.ent_coef_optimizer.step()
+            logs.append(th.cat(entries))
+
+            # Update target networks (every level has its own Polyak target, updated)
+            if gradient_step % self.target_update_interval == 0:
+                if frozen_levels:
+                    saved = self._snapshot_levels(self.critic_target, frozen_levels, None)
+                    polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                    self._restore(saved)
+                else:
+                    state["polyak"](self.tau)
+                if self.batch_norm_stats:
+                    polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+
+        self._n_updates += gradient_steps
+
+        # one read of every logged value of this call
+        means = th.stack(logs).double().mean(dim=0).tolist()
+        level_losses_mean, level_q_mean = means[:n_levels], means[n_levels : 2 * n_levels]
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/ent_coef", means[2 * n_levels + 1])
+        self.logger.record("train/actor_loss", means[2 * n_levels])
+        self.logger.record("train/critic_loss", float(np.sum(level_losses_mean)))
+        for level in range(n_levels):
+            self.logger.record(f"train/critic_loss_{level}", level_losses_mean[level])
+            self.logger.record(f"train/q_{level}", level_q_mean[level])
+        if learn_ent_coef:
+            self.logger.record("train/ent_coef_loss", means[2 * n_levels + 2])
+
     def learn(
         self: SelfGSAC,
         total_timesteps: int,
@@ -442,5 +656,6 @@ class GSAC(SAC):
             "_delay_weights",
             "_actor_levels",
             "_actor_value_scale",
+            "_fast_cache",
         ]
         return [*super()._excluded_save_params(), *rebuilt]

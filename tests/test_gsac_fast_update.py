@@ -1,0 +1,213 @@
+"""GSAC's fast update (the default) gives the losses and updated weights of the reference step.
+
+The reference is the straightforward step (``fast_update=False``, ``GSAC._train_reference``); both
+runs start from the same weights, buffer and random state, so they draw the same batches and noise.
+Tolerances as in the delay-0 = SAC test. The compiled variant is checked on fewer cases (compiling
+takes a few seconds per model).
+"""
+
+import copy
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.logger import Logger
+
+from sb3_delayed import GSAC
+from sb3_delayed.gsac.fast import ForeachPolyak, TensorReplaySampler, squashed_gaussian
+
+NET = {"net_arch": [32, 32]}
+LOG_KEYS = ("train/critic_loss", "train/actor_loss", "train/ent_coef")
+
+
+def make_model(fast_update: bool, compile_update: bool = False, n_steps: int = 1, **kwargs) -> GSAC:
+    model = GSAC(
+        "MlpPolicy",
+        "Pendulum-v1",
+        learning_starts=10_000,
+        batch_size=64,
+        policy_kwargs=NET,
+        seed=5,
+        n_steps=n_steps,
+        fast_update=fast_update,
+        compile_update=compile_update,
+        **kwargs,
+    )
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
+
+
+def paired_models(compile_update: bool = False, n_steps: int = 1, **kwargs) -> tuple[GSAC, GSAC]:
+    """A reference model with a filled buffer, and a fast one with the same weights and buffer."""
+    reference = make_model(False, n_steps=n_steps, **kwargs)
+    reference.learn(400)  # fills the buffer; no update (learning_starts not reached)
+    buffer = reference.replay_buffer
+    buffer.dones[[9, 60, 61, 200], 0] = 1.0  # Pendulum never terminates: plant terminations
+    fast = make_model(True, compile_update, n_steps=n_steps, **kwargs)
+    fast.policy.load_state_dict(reference.policy.state_dict())
+    fast.replay_buffer = copy.deepcopy(buffer)
+    with th.no_grad():
+        if reference.log_ent_coef is not None:
+            fast.log_ent_coef.copy_(reference.log_ent_coef)
+    return reference, fast
+
+
+def train_both(reference: GSAC, fast: GSAC, gradient_steps: int = 3, calls: int = 2) -> list[dict]:
+    logged = []
+    for model in (reference, fast):
+        np.random.seed(17)
+        th.manual_seed(17)
+        values = []
+        for _ in range(calls):
+            model.train(gradient_steps=gradient_steps, batch_size=64)
+            values.append(dict(model.logger.name_to_value))
+        logged.append(values)
+    return logged
+
+
+def assert_same(reference: GSAC, fast: GSAC, logged: list[dict]) -> None:
+    n_levels = reference.delay + 1
+    keys = [
+        *LOG_KEYS,
+        *(f"train/critic_loss_{d}" for d in range(n_levels)),
+        *(f"train/q_{d}" for d in range(n_levels)),
+    ]
+    if reference.ent_coef_optimizer is not None:
+        keys.append("train/ent_coef_loss")
+    for reference_values, fast_values in zip(*logged, strict=True):
+        for key in keys:
+            assert fast_values[key] == pytest.approx(reference_values[key], rel=1e-5, abs=1e-6), key
+    assert fast._n_updates == reference._n_updates
+    for module in ("actor", "critic", "critic_target"):
+        expected = getattr(reference, module).state_dict()
+        for name, actual in getattr(fast, module).state_dict().items():
+            th.testing.assert_close(actual, expected[name], rtol=1e-5, atol=1e-6, msg=f"{module}.{name}")
+    # optimizer moments too (the next updates depend on them)
+    for optimizer in ("actor", "critic"):
+        expected = getattr(reference, optimizer).optimizer.state_dict()["state"]
+        actual = getattr(fast, optimizer).optimizer.state_dict()["state"]
+        for index, moments in expected.items():
+            for key, value in moments.items():
+                th.testing.assert_close(actual[index][key], value, rtol=1e-5, atol=1e-6)
+    if reference.log_ent_coef is not None:
+        th.testing.assert_close(fast.log_ent_coef, reference.log_ent_coef, rtol=1e-5, atol=1e-6)
+
+
+CASES = [
+    dict(delay=0, critic_layout="separate"),
+    dict(delay=0, critic_layout="shared", ent_coef=0.2),
+    dict(delay=1, critic_layout="separate"),
+    dict(delay=1, critic_layout="shared"),
+    dict(delay=2, critic_layout="separate", delay_weights=[0.5, -0.25, 1.0]),
+    dict(delay=2, critic_layout="shared", entropy_scale="mass", ent_coef="auto_0.3"),
+    dict(delay=2, critic_layout="separate", delayed_update_ratio=2),
+    dict(delay=1, critic_layout="shared", n_steps=3),
+    dict(
+        delay=1,
+        critic_layout="separate",
+        optimize_memory_usage=True,
+        replay_buffer_kwargs={"handle_timeout_termination": False},
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    "options", CASES, ids=lambda options: "-".join(f"{k}={v}" for k, v in options.items())
+)
+def test_fast_update_equals_reference(options):
+    reference, fast = paired_models(**options)
+    logged = train_both(reference, fast)
+    assert_same(reference, fast, logged)
+
+
+@pytest.mark.compile
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(delay=0, critic_layout="separate"),
+        dict(delay=1, critic_layout="shared"),
+        dict(delay=2, critic_layout="separate", ent_coef=0.1),
+    ],
+    ids=["d0-separate", "d1-shared", "d2-separate"],
+)
+def test_compiled_update_equals_reference(options):
+    reference, fast = paired_models(compile_update=True, **options)
+    logged = train_both(reference, fast, gradient_steps=2, calls=2)
+    assert_same(reference, fast, logged)
+
+
+def test_fast_update_learns_and_saves(tmp_path):
+    model = GSAC(
+        "MlpPolicy", "Pendulum-v1", delay=1, learning_starts=50, batch_size=32, policy_kwargs=NET, seed=0
+    )
+    model.learn(120)
+    assert model.fast_update and not model.compile_update
+    model.save(tmp_path / "model")
+    loaded = GSAC.load(tmp_path / "model")
+    assert loaded.fast_update and "_fast_cache" not in vars(loaded)
+    loaded.set_env(model.get_env())
+    loaded.learn(60, reset_num_timesteps=False)
+
+
+def test_squashed_gaussian_is_sb3s_distribution():
+    from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
+
+    mean = th.randn(50, 3, requires_grad=True)
+    log_std = th.randn(50, 3).clamp(-5, 1).requires_grad_(True)
+    th.manual_seed(0)
+    expected_actions, expected_log_prob = SquashedDiagGaussianDistribution(3).log_prob_from_params(
+        mean, log_std
+    )
+    th.manual_seed(0)
+    actions, log_prob = squashed_gaussian(mean, log_std)
+    th.testing.assert_close(actions, expected_actions, rtol=0, atol=0)
+    th.testing.assert_close(log_prob, expected_log_prob, rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.parametrize("optimize_memory_usage", [False, True])
+def test_tensor_sampler_draws_the_buffers_batch(optimize_memory_usage):
+    model = GSAC(
+        "MlpPolicy",
+        "Pendulum-v1",
+        delay=0,
+        buffer_size=300,
+        learning_starts=10_000,
+        policy_kwargs=NET,
+        optimize_memory_usage=optimize_memory_usage,
+        replay_buffer_kwargs={"handle_timeout_termination": not optimize_memory_usage},
+    )
+    model.learn(450)  # wraps around: the buffer is full
+    buffer = model.replay_buffer
+    buffer.dones[[3, 40], 0] = 1.0
+    buffer.timeouts[[40], 0] = 1.0
+    sampler = TensorReplaySampler(buffer)
+    np.random.seed(3)
+    expected = buffer.sample(64)
+    np.random.seed(3)
+    actual = sampler.sample(64)
+    for field, value in zip(expected._fields, expected, strict=True):
+        if value is not None:
+            th.testing.assert_close(getattr(actual, field), value, rtol=0, atol=0, msg=field)
+
+
+def test_foreach_polyak_is_sb3s_polyak_update():
+    from stable_baselines3.common.utils import polyak_update
+
+    params = [th.randn(5, 4), th.randn(7)]
+    targets = [th.randn(5, 4), th.randn(7)]
+    expected = [target.clone() for target in targets]
+    polyak_update(params, expected, 0.05)
+    ForeachPolyak(params, targets)(0.05)
+    for actual, value in zip(targets, expected, strict=True):
+        th.testing.assert_close(actual, value, rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize("name, value", [("fast_update", 1), ("compile_update", "yes")])
+def test_bad_update_options(name, value):
+    with pytest.raises(ValueError, match=name):
+        GSAC("MlpPolicy", "Pendulum-v1", **{name: value})
+
+
+def test_compile_needs_fast_update():
+    with pytest.raises(ValueError, match="compile_update"):
+        GSAC("MlpPolicy", "Pendulum-v1", fast_update=False, compile_update=True)
