@@ -79,7 +79,7 @@ def make_model(name: str, env_id: str, learning_starts: int, buffer_size: int, s
         from sbx import SAC as SBXSAC
 
         return SBXSAC("MlpPolicy", env_id, **common)
-    options = {**ALGORITHMS[name], "fast_update": False} if name == REFERENCE_ARM else ALGORITHMS[name]
+    options = {"delay": 0, "fast_update": False} if name == REFERENCE_ARM else ALGORITHMS[name]
     if options is None:
         if name == "SAC fused":
             common["policy_kwargs"] = {**common["policy_kwargs"], "optimizer_kwargs": {"fused": True}}

@@ -211,3 +211,22 @@ def test_bad_update_options(name, value):
 def test_compile_needs_fast_update():
     with pytest.raises(ValueError, match="compile_update"):
         GSAC("MlpPolicy", "Pendulum-v1", fast_update=False, compile_update=True)
+
+
+@pytest.mark.parametrize("deterministic", [False, True])
+def test_light_predict_is_the_actors_action(deterministic):
+    model = GSAC("MlpPolicy", "Pendulum-v1", delay=1, policy_kwargs=NET, seed=2)
+    observations = th.randn(7, 3)
+    th.manual_seed(4)
+    expected = model.actor(observations, deterministic=deterministic)
+    th.manual_seed(4)
+    actual = model.policy._predict(observations, deterministic=deterministic)
+    th.testing.assert_close(actual, expected, rtol=0, atol=0)
+
+
+def test_set_training_mode_still_switches():
+    model = GSAC("MlpPolicy", "Pendulum-v1", delay=1, policy_kwargs=NET)
+    for mode in (False, False, True, True, False):
+        model.policy.set_training_mode(mode)
+        assert all(module.training == mode for module in model.actor.modules())
+        assert all(module.training == mode for module in model.critic.modules())

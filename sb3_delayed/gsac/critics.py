@@ -161,16 +161,22 @@ class VectorizedCritic(BaseModel):
         :return: ``Q[d, j, b]`` of shape ``(len(levels), n_critics, B)``
         """
         hidden = self._q_input(obs, actions)
-        member_index = None
+        members: slice | th.Tensor | None = None
         if levels is not None and self.critic_layout == "separate" and len(levels) < self.n_levels:
-            member_index = th.as_tensor(self.member_indices(levels), device=hidden.device)
+            indices = self.member_indices(levels)
+            if indices == list(range(indices[0], indices[0] + len(indices))):
+                members = slice(indices[0], indices[0] + len(indices))  # consecutive levels: a view, no copy
+            else:
+                members = th.as_tensor(indices, device=hidden.device)
         last = len(self.layers) - 1
         for layer_index, layer in enumerate(self.layers):
             weight, bias = layer.weight, layer.bias
             if detach_weights:
                 weight, bias = weight.detach(), bias.detach()
-            if member_index is not None:
-                weight, bias = weight.index_select(0, member_index), bias.index_select(0, member_index)
+            if isinstance(members, slice):
+                weight, bias = weight[members], bias[members]
+            elif members is not None:
+                weight, bias = weight.index_select(0, members), bias.index_select(0, members)
             hidden = layer(hidden, weight, bias)
             if layer_index < last:
                 hidden = self.activation(hidden)

@@ -6,13 +6,14 @@ from typing import Any
 
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
 from stable_baselines3.common.torch_layers import (
     BaseFeaturesExtractor,
     CombinedExtractor,
     FlattenExtractor,
     NatureCNN,
 )
-from stable_baselines3.common.type_aliases import Schedule
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.sac.policies import SACPolicy
 from torch import nn
 
@@ -88,6 +89,23 @@ class GSACPolicy(SACPolicy):
             share_features_extractor=self.share_features_extractor,
         )
         return data
+
+    def set_training_mode(self, mode: bool) -> None:
+        """SAC's ``set_training_mode``, skipped when the actor and critic are already in that mode (it walks
+        every submodule, and SB3 calls it at every environment step and every ``train``)."""
+        if self.training == mode and self.actor.training == mode and self.critic.training == mode:
+            return
+        super().set_training_mode(mode)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        """The actor's action (as ``Actor.forward``: the same arithmetic and random draw), without SB3's
+        distribution objects; gSDE keeps SAC's path."""
+        if self.actor.use_sde or not isinstance(self.actor.action_dist, SquashedDiagGaussianDistribution):
+            return super()._predict(observation, deterministic)
+        mean_actions, log_std, _ = self.actor.get_action_dist_params(observation)
+        if deterministic:
+            return th.tanh(mean_actions)
+        return th.tanh(mean_actions + th.empty_like(mean_actions).normal_() * log_std.exp())
 
     def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> VectorizedCritic:
         critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
