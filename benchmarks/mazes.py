@@ -40,7 +40,13 @@ import numpy as np  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
-from benchmarks._common import atomic_save, atomic_write_json, atomic_write_text, read_json  # noqa: E402
+from benchmarks._common import (  # noqa: E402
+    atomic_save,
+    atomic_write_json,
+    atomic_write_text,
+    bootstrap_mean_ci,
+    read_json,
+)
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
 from sb3_delayed.evaluation import GOALS, PerCellEvaluation, evaluate_per_cell, plot_per_cell  # noqa: E402
@@ -424,6 +430,43 @@ def finished_runs(
     return runs
 
 
+def contested_cells(out_dir: Path) -> dict[str, list[tuple[int, int]]]:
+    """Per maze, the non-goal cells from which a ``gamma = 0.99`` agent prefers the deceptive goal, by
+    the folder's ``geometry.csv`` (the cells where SAC is expected to be deceived)."""
+    path = out_dir / "geometry.csv"
+    cells: dict[str, list[tuple[int, int]]] = {}
+    if not path.is_file():
+        return cells
+    lines = [line for line in path.read_text().splitlines() if not line.startswith("#")]
+    for row in csv.DictReader(lines):
+        if row.get("sac_prefers") == "deceptive":
+            cells.setdefault(row["maze"], []).append((int(row["row"]), int(row["col"])))
+    return cells
+
+
+def headline_metrics(grids: list[PerCellEvaluation], contested: list[tuple[int, int]]) -> dict[str, str]:
+    """Mean over seeds and 95% bootstrap CI over seeds of: the share of episodes reaching the best goal
+    from the contested cells, the share reaching some goal (all cells), the mean return (all cells)."""
+    per_seed: dict[str, list[float]] = {"contested_best": [], "any_goal": [], "return": []}
+    for grid in grids:
+        free = np.isfinite(grid.mean_return)
+        reached = grid.goal_share["best"] + grid.goal_share["deceptive"]
+        if contested:
+            per_seed["contested_best"].append(
+                float(np.mean([grid.goal_share["best"][cell] for cell in contested]))
+            )
+        per_seed["any_goal"].append(float(np.mean(reached[free])))
+        per_seed["return"].append(float(np.mean(grid.mean_return[free])))
+    metrics = {}
+    for name, values in per_seed.items():
+        if values:
+            mean, low, high = bootstrap_mean_ci(np.array(values))
+            metrics[name] = f"{mean:.3f} [{low:.3f}, {high:.3f}]"
+        else:
+            metrics[name] = ""
+    return metrics
+
+
 def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, Any]]:
     import matplotlib
 
@@ -431,6 +474,7 @@ def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, 
     import matplotlib.pyplot as plt
 
     runs = finished_runs(out_dir, steps)
+    contested = contested_cells(out_dir)
     per_cell = io.StringIO()
     per_cell.write(f"# {command}\n")
     cell_writer = csv.writer(per_cell, lineterminator="\n")
@@ -462,6 +506,7 @@ def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, 
                 "algo": algo,
                 "n_seeds": len(seeds),
                 "seeds": " ".join(str(seed) for seed, _ in seeds),
+                **headline_metrics([grid for _, grid in seeds], contested.get(maze_name, [])),
                 "mean_return": round(float(np.mean(average.mean_return[free])), 4),
                 "best_share": round(float(np.mean(average.goal_share["best"][free])), 4),
                 "deceptive_share": round(float(np.mean(average.goal_share["deceptive"][free])), 4),

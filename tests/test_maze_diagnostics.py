@@ -76,3 +76,25 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     stamp = (tmp_path / "diagnostics" / "preference.csv").stat().st_mtime_ns
     maze_diagnostics.main(small)
     assert (tmp_path / "diagnostics" / "preference.csv").stat().st_mtime_ns == stamp
+
+
+def test_headline_metrics_over_seeds():
+    from sb3_delayed.evaluation import PerCellEvaluation
+
+    maze_map = np.ones((3, 4))
+    maze_map[1, 1:3] = 0
+    grids = []
+    for best in (1.0, 0.5):
+        share = {"best": np.full((3, 4), np.nan), "deceptive": np.full((3, 4), np.nan)}
+        share["best"][1, 1:3] = [best, 1.0]
+        share["deceptive"][1, 1:3] = [1.0 - best, 0.0]
+        mean_return = np.full((3, 4), np.nan)
+        mean_return[1, 1:3] = [10.0 * best, 10.0]
+        goals = {"best": (1, 2), "deceptive": (1, 1)}
+        grids.append(PerCellEvaluation("x", maze_map, goals, mean_return, share, 1))
+    metrics = mazes.headline_metrics(grids, contested=[(1, 1)])
+    # contested cell (1, 1): 1.0 and 0.5 over the two seeds; every episode reached a goal
+    assert metrics["contested_best"].startswith("0.750 [0.500, 1.000]")
+    assert metrics["any_goal"].startswith("1.000")
+    assert metrics["return"].startswith("8.750")
+    assert mazes.headline_metrics(grids, contested=[])["contested_best"] == ""
