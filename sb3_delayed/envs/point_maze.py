@@ -4,7 +4,7 @@ The maze model (walls from a 0/1 map), the ball's physics and the cell <-> posit
 gymnasium-robotics' PointMaze (``Maze.make_maze``, ``PointEnv``); this module only adds the two goals,
 the sparse reward, the flat observation and per-cell resets.
 
-Design (see the README section "Continuous mazes" for the measurements behind it):
+Design (the documentation page "Environments", section "Continuous mazes", has the measurements behind it):
 
 - observation ``(x, y, vx, vy)`` (float32), action a 2-D force in ``[-1, 1]^2``;
 - one environment step repeats the action for ``action_repeat`` physics steps of PointEnv (each
