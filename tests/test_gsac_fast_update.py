@@ -14,7 +14,13 @@ import torch as th
 from stable_baselines3.common.logger import Logger
 
 from sb3_delayed import GSAC
-from sb3_delayed.gsac.fast import ForeachPolyak, TensorReplaySampler, squashed_gaussian
+from sb3_delayed.gsac.fast import (
+    ForeachPolyak,
+    TensorReplaySampler,
+    denormals_flushed,
+    flushing_denormals,
+    squashed_gaussian,
+)
 
 NET = {"net_arch": [32, 32]}
 LOG_KEYS = ("train/critic_loss", "train/actor_loss", "train/ent_coef")
@@ -202,7 +208,9 @@ def test_foreach_polyak_is_sb3s_polyak_update():
         th.testing.assert_close(actual, value, rtol=1e-6, atol=1e-7)
 
 
-@pytest.mark.parametrize("name, value", [("fast_update", 1), ("compile_update", "yes")])
+@pytest.mark.parametrize(
+    "name, value", [("fast_update", 1), ("compile_update", "yes"), ("flush_denormals", None)]
+)
 def test_bad_update_options(name, value):
     with pytest.raises(ValueError, match=name):
         GSAC("MlpPolicy", "Pendulum-v1", **{name: value})
@@ -230,3 +238,37 @@ def test_set_training_mode_still_switches():
         model.policy.set_training_mode(mode)
         assert all(module.training == mode for module in model.actor.modules())
         assert all(module.training == mode for module in model.critic.modules())
+
+
+@pytest.mark.parametrize("flush_denormals", [True, False])
+def test_train_flushes_denormals_and_restores_the_setting(flush_denormals, monkeypatch):
+    model = GSAC(
+        "MlpPolicy",
+        "Pendulum-v1",
+        delay=1,
+        learning_starts=50,
+        batch_size=32,
+        policy_kwargs=NET,
+        flush_denormals=flush_denormals,
+    )
+    seen = []
+    step = model.critic.optimizer.step
+    monkeypatch.setattr(
+        model.critic.optimizer, "step", lambda: (seen.append(flushing_denormals()), step())[1]
+    )
+    assert not flushing_denormals()
+    model.learn(60)
+    assert seen and all(flag == flush_denormals for flag in seen)
+    assert not flushing_denormals()
+
+
+def test_denormals_flushed_keeps_a_callers_setting():
+    th.set_flush_denormal(True)
+    try:
+        with denormals_flushed():
+            assert flushing_denormals()
+        assert flushing_denormals()
+    finally:
+        th.set_flush_denormal(False)
+    with denormals_flushed(False):
+        assert not flushing_denormals()

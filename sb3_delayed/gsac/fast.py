@@ -5,11 +5,14 @@
 - ``squashed_gaussian``: SB3's ``SquashedDiagGaussianDistribution`` sample and log-probability
   (same operations in the same order, same random draws) without building distribution objects.
 - ``ForeachPolyak``: SB3's ``polyak_update`` over all parameters in two ``_foreach`` kernels.
+- ``denormals_flushed``: a context that flushes denormal floats to zero and restores the caller's setting.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import torch as th
@@ -127,3 +130,27 @@ class ForeachPolyak:
             return
         th._foreach_mul_(self.targets, 1 - tau)
         th._foreach_add_(self.targets, self.params, alpha=tau)
+
+
+# the smallest positive float32 (a denormal), made from its bits so that its value does not depend on
+# the flush setting in force when this module is imported
+_DENORMAL_PROBE = th.tensor([1], dtype=th.int32).view(th.float32)
+
+
+def flushing_denormals() -> bool:
+    """Whether this thread currently flushes denormal floats to zero (``torch.set_flush_denormal``)."""
+    return float((_DENORMAL_PROBE * 2.0)[0]) == 0.0
+
+
+@contextmanager
+def denormals_flushed(enabled: bool = True) -> Iterator[None]:
+    """Flush denormal floats to zero inside the block (CPU FTZ/DAZ); the caller's setting is restored.
+
+    Does nothing when ``enabled`` is False, when flushing is already on, or on CPUs without the mode.
+    """
+    switch = enabled and not flushing_denormals() and th.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        if switch:
+            th.set_flush_denormal(False)

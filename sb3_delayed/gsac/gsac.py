@@ -22,7 +22,7 @@ from stable_baselines3.common.utils import polyak_update
 from sb3_delayed.discount import DelayedDiscount, check_gammas, check_weights
 from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer
 from sb3_delayed.gsac.critics import CRITIC_LAYOUTS, VectorizedCritic
-from sb3_delayed.gsac.fast import ForeachPolyak, TensorReplaySampler, squashed_gaussian
+from sb3_delayed.gsac.fast import ForeachPolyak, TensorReplaySampler, denormals_flushed, squashed_gaussian
 from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
 
 SelfGSAC = TypeVar("SelfGSAC", bound="GSAC")
@@ -100,6 +100,11 @@ class GSAC(SAC):
         reference: ``_train_reference``). gSDE always takes the reference step.
     :param compile_update: ``torch.compile`` the update's loss computations (forward and backward; needs a
         C++ compiler; the first steps compile). Only with ``fast_update``.
+    :param flush_denormals: Run ``train`` with denormal floats (below 1.2e-38 in magnitude) flushed to zero
+        (``torch.set_flush_denormal``; the caller's setting is restored after every call). Adam's first
+        moments of units whose gradient is exactly zero (dead ReLUs) decay through the denormal range, where
+        every CPU operation on them is many times slower: without this an update slows down by a sixth
+        within a few thousand steps. Values above that range are unchanged.
     :param n_steps: Window length of the exact delayed n-step targets (``DelayedNStepReplayBuffer``);
         not supported with dict observations.
 
@@ -128,6 +133,7 @@ class GSAC(SAC):
         entropy_scale: str = "step",
         fast_update: bool = True,
         compile_update: bool = False,
+        flush_denormals: bool = True,
         learning_rate: float | Schedule = 3e-4,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
@@ -168,13 +174,16 @@ class GSAC(SAC):
         if entropy_scale not in ENTROPY_SCALES:
             raise ValueError(f"entropy_scale must be one of {ENTROPY_SCALES}, got {entropy_scale!r}")
         self.entropy_scale = entropy_scale
-        for name, value in (("fast_update", fast_update), ("compile_update", compile_update)):
+        switches = {"fast_update": fast_update, "compile_update": compile_update}
+        switches["flush_denormals"] = flush_denormals
+        for name, value in switches.items():
             if not isinstance(value, (bool, np.bool_)):
                 raise ValueError(f"{name} must be a bool, got {value!r}")
         if compile_update and not fast_update:
             raise ValueError("compile_update=True needs fast_update=True (it compiles the fast step)")
         self.fast_update = bool(fast_update)
         self.compile_update = bool(compile_update)
+        self.flush_denormals = bool(flush_denormals)
         _check_int(n_steps, "n_steps", 1)
         try:
             super().__init__(
@@ -337,10 +346,11 @@ class GSAC(SAC):
             )
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        if self._fast_step_applies():
-            self._train_fast(gradient_steps, batch_size)
-        else:
-            self._train_reference(gradient_steps, batch_size)
+        with denormals_flushed(getattr(self, "flush_denormals", True)):
+            if self._fast_step_applies():
+                self._train_fast(gradient_steps, batch_size)
+            else:
+                self._train_reference(gradient_steps, batch_size)
 
     def _train_reference(self, gradient_steps: int, batch_size: int = 64) -> None:
         """The straightforward update (SB3 SAC's ``train`` with D+1 levels): the reference of the fast one."""
