@@ -42,17 +42,20 @@ from stable_baselines3 import SAC  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from sb3_delayed import GSAC  # noqa: E402
+from sb3_delayed.gsac.fast import denormals_flushed  # noqa: E402
 
 # one XLA CPU thread (must be set before jax is imported, which happens only for the SBX arm, so
 # that the other arms' processes do not carry JAX's memory)
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
 HAVE_SBX = all(importlib.util.find_spec(module) is not None for module in ("jax", "sbx"))
 
-# name -> GSAC arguments (None: SB3's SAC). GSAC's Adam runs fused by default; "SAC fused" gives
-# stock SAC the same optimizer option, to show how much of a ratio that option explains.
+# name -> GSAC arguments (None: SB3's SAC). GSAC's Adam runs fused and its train() flushes denormals by
+# default; "SAC fused" gives stock SAC the same optimizer option and "SAC fused FTZ" both, to show how
+# much of a ratio these generic options explain (the targets are against stock SAC).
 ALGORITHMS: dict[str, dict | None] = {
     "SAC": None,
     "SAC fused": None,
+    "SAC fused FTZ": None,
     "SBX SAC": None,
     "GSAC d0": dict(delay=0),
     "GSAC d1 separate": dict(delay=1, critic_layout="separate"),
@@ -62,6 +65,14 @@ ALGORITHMS: dict[str, dict | None] = {
 }
 TARGETS = {"GSAC d0": 1.5, "GSAC d1 shared": 1.3, "GSAC d1 separate": 1.0}
 REFERENCE_ARM = "GSAC d0 reference"
+
+
+class FlushingSAC(SAC):
+    """SB3's SAC whose ``train`` flushes denormal floats, as GSAC's does by default (a reference arm)."""
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        with denormals_flushed():
+            super().train(gradient_steps, batch_size)
 
 
 def make_model(name: str, env_id: str, learning_starts: int, buffer_size: int, seed: int = 0):
@@ -81,9 +92,9 @@ def make_model(name: str, env_id: str, learning_starts: int, buffer_size: int, s
         return SBXSAC("MlpPolicy", env_id, **common)
     options = {"delay": 0, "fast_update": False} if name == REFERENCE_ARM else ALGORITHMS[name]
     if options is None:
-        if name == "SAC fused":
+        if name.startswith("SAC fused"):
             common["policy_kwargs"] = {**common["policy_kwargs"], "optimizer_kwargs": {"fused": True}}
-        return SAC("MlpPolicy", env_id, **common)
+        return (FlushingSAC if name == "SAC fused FTZ" else SAC)("MlpPolicy", env_id, **common)
     return GSAC("MlpPolicy", env_id, **options, **common)
 
 
