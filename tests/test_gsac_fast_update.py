@@ -272,3 +272,13 @@ def test_denormals_flushed_keeps_a_callers_setting():
         th.set_flush_denormal(False)
     with denormals_flushed(False):
         assert not flushing_denormals()
+
+
+def test_fast_state_follows_a_replaced_buffer():
+    model = GSAC("MlpPolicy", "Pendulum-v1", delay=0, learning_starts=40, batch_size=16, policy_kwargs=NET)
+    model.learn(50)
+    first = model._fast_state()["sampler"]
+    assert first.buffer is model.replay_buffer
+    model.replay_buffer = copy.deepcopy(model.replay_buffer)
+    model.train(gradient_steps=1, batch_size=16)
+    assert model._fast_state()["sampler"].buffer is model.replay_buffer

@@ -471,8 +471,9 @@ class GSAC(SAC):
     def _fast_state(self) -> dict[str, Any]:
         """Objects the fast step reuses, rebuilt when the policy or the replay buffer is replaced."""
         cache = getattr(self, "_fast_cache", None)
-        key = (id(self.policy), id(self.replay_buffer), self._vec_normalize_env is None)
-        if cache is None or cache["key"] != key:
+        # the objects themselves (not their ids, which a new object may reuse)
+        key = (self.policy, self.replay_buffer, self._vec_normalize_env)
+        if cache is None or any(new is not old for new, old in zip(key, cache["key"], strict=True)):
             use_sampler = self._vec_normalize_env is None and TensorReplaySampler.supports(self.replay_buffer)
             cache = {
                 "key": key,
