@@ -60,6 +60,8 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "sac": ("sac", {}),
     # SAC with the horizon of Phi_1: Phi_1 / mass has mean delay 2 gamma / (1 - gamma) = 198 steps
     "sac_g995": ("sac", {"gamma": 0.995}),
+    # the smallest geometric discount that prefers the best goal from every contested cell (> 0.9961)
+    "sac_g997": ("sac", {"gamma": 0.997}),
     "gsac": ("gsac", {}),
     "gsac_mass": ("gsac", {"entropy_scale": "mass"}),
     "gsac_mass_n8": ("gsac", {"entropy_scale": "mass", "n_steps": 8}),
@@ -69,6 +71,7 @@ ALGOS = tuple(ARMS)
 ALGO_NAMES = {
     "sac": "SAC",
     "sac_g995": "SAC (gamma 0.995)",
+    "sac_g997": "SAC (gamma 0.997)",
     "gsac": "GSAC (D=1)",
     "gsac_mass": "GSAC (D=1, mass)",
     "gsac_mass_n8": "GSAC (D=1, mass, n=8)",
@@ -302,17 +305,26 @@ def run_one(
     if not claim_run(run_dir):
         return {"steps": steps, "steps_per_s": None, "train_wall_s": None, "busy": True}
     env_id = MAZES[maze_name]
-    model = make_model(algo, env_id, seed, hyperparams, env_kwargs)
-    start = time.perf_counter()
     checkpoint_dir = model_path.with_suffix("")
-    recorder = TrainingRecorder(checkpoint_dir, checkpoint_every)
-    model.learn(
-        total_timesteps=steps, callback=[ProgressPrinter(f"{maze_name} {algo} seed {seed}"), recorder]
-    )
-    train_s = time.perf_counter() - start
-    atomic_save(model_path, model.save)
-    atomic_save(checkpoint_dir / "replay_buffer.pkl", model.save_replay_buffer)
-    atomic_write_text(run_dir / "training.csv", recorder.csv_text())
+    trained = read_json(checkpoint_dir / "trained.json")
+    if trained is not None and trained.get("steps") == steps and model_path.is_file():
+        # trained to this budget, stopped before its evaluation was written: evaluate the saved model
+        model = arm_class(algo).load(model_path)
+        train_s = float(trained["train_wall_s"])
+    else:
+        model = make_model(algo, env_id, seed, hyperparams, env_kwargs)
+        start = time.perf_counter()
+        recorder = TrainingRecorder(checkpoint_dir, checkpoint_every)
+        model.learn(
+            total_timesteps=steps, callback=[ProgressPrinter(f"{maze_name} {algo} seed {seed}"), recorder]
+        )
+        train_s = time.perf_counter() - start
+        atomic_save(model_path, model.save)
+        atomic_save(checkpoint_dir / "replay_buffer.pkl", model.save_replay_buffer)
+        atomic_write_text(run_dir / "training.csv", recorder.csv_text())
+        atomic_write_json(
+            checkpoint_dir / "trained.json", {"steps": steps, "train_wall_s": round(train_s, 1)}
+        )
     start = time.perf_counter()
     evaluation = evaluate_per_cell(
         model, env_id, episodes_per_cell=episodes, seed=1000 + seed, env_kwargs=env_kwargs

@@ -55,7 +55,8 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     mazes.main(arguments + ["--checkpoint-every", "120"])
     for arm in ("sac_g995", "gsac"):
         model_dir = tmp_path / "models" / "UMaze" / arm / "seed_0"
-        assert {p.name for p in model_dir.iterdir()} == {"step_120.zip", "step_240.zip", "replay_buffer.pkl"}
+        saved = {"step_120.zip", "step_240.zip", "replay_buffer.pkl", "trained.json"}
+        assert {p.name for p in model_dir.iterdir()} == saved
         assert (tmp_path / "runs" / "UMaze" / arm / "seed_0" / "training.csv").is_file()
     settings = mazes.checked_hyperparams("sb3_delayed/UMaze-v0", mazes.REPO_ROOT / "zoo_hyperparams")
     assert settings["sac_g995"]["gamma"] == 0.995 and "delay" not in settings["sac_g995"]
@@ -72,6 +73,13 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     assert len(buffer) == 2 * 2 * len(contested)
     assert sum(int(row["transitions"]) for row in buffer if row["timestep"] == "120") <= 4 * 120
     assert (tmp_path / "diagnostics" / "critic_accuracy.png").stat().st_size > 0
+    # a run trained to its budget but stopped before its evaluation is evaluated, not trained again
+    run_dir = tmp_path / "runs" / "UMaze" / "gsac" / "seed_0"
+    (run_dir / "run.json").unlink()
+    checkpoint = tmp_path / "models" / "UMaze" / "gsac" / "seed_0" / "step_240.zip"
+    stamp = checkpoint.stat().st_mtime_ns
+    mazes.main(arguments)
+    assert (run_dir / "run.json").is_file() and checkpoint.stat().st_mtime_ns == stamp
     # resumed: nothing is recomputed
     stamp = (tmp_path / "diagnostics" / "preference.csv").stat().st_mtime_ns
     maze_diagnostics.main(small)
