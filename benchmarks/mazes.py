@@ -62,7 +62,8 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "sac_g995": ("sac", {"gamma": 0.995}),
     # the smallest geometric discount that prefers the best goal from every contested cell (> 0.9961)
     "sac_g997": ("sac", {"gamma": 0.997}),
-    "gsac": ("gsac", {}),
+    # the paper's actor (GSAC's default before the maze study); gsac.yml's maze entries are "mass"
+    "gsac": ("gsac", {"entropy_scale": "step"}),
     "gsac_mass": ("gsac", {"entropy_scale": "mass"}),
     "gsac_mass_n8": ("gsac", {"entropy_scale": "mass", "n_steps": 8}),
     "gsac_n16": ("gsac", {"n_steps": 16}),
@@ -72,7 +73,7 @@ ALGO_NAMES = {
     "sac": "SAC",
     "sac_g995": "SAC (gamma 0.995)",
     "sac_g997": "SAC (gamma 0.997)",
-    "gsac": "GSAC (D=1)",
+    "gsac": "GSAC (D=1, step)",
     "gsac_mass": "GSAC (D=1, mass)",
     "gsac_mass_n8": "GSAC (D=1, mass, n=8)",
     "gsac_n16": "GSAC (D=1, n=16)",
@@ -627,6 +628,9 @@ def main(argv: list[str] | None = None) -> None:
     import torch
 
     torch.set_num_threads(1)
+    # every arm alike: denormal floats (e.g. Adam moments of dead ReLU units) flushed to zero, which GSAC's
+    # train() does by itself (flush_denormals=True); without it stock SAC slows down as they accumulate
+    torch.set_flush_denormal(True)
     settings = {maze: checked_hyperparams(env_id, args.hyperparams_dir) for maze, env_id in MAZES.items()}
     env_kwargs = check_env_kwargs(args.out, {"goal_payment": args.goal_payment})
     if not args.summary_only:

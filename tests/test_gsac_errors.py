@@ -76,3 +76,21 @@ def test_non_finite_loss_names_level_and_step():
         model.learn(200)
     # the weights were not updated with the non-finite loss
     assert np.all(np.isfinite(model.policy.parameters_to_vector()))
+
+
+def test_documented_defaults():
+    """The defaults the documentation's option table states are the constructor's."""
+    import inspect
+    from pathlib import Path
+
+    defaults = {
+        name: parameter.default
+        for name, parameter in inspect.signature(GSAC.__init__).parameters.items()
+        if parameter.default is not inspect.Parameter.empty
+    }
+    table = (Path(__file__).resolve().parent.parent / "docs" / "gsac.md").read_text()
+    for name in ("entropy_scale", "critic_layout", "normalize_levels", "delay", "n_steps"):
+        value = defaults[name]
+        shown = f'`"{value}"`' if isinstance(value, str) else f"`{value}`"
+        assert f"| `{name}` | {shown} |" in table, (name, shown)
+    assert defaults["entropy_scale"] == "mass" and defaults["ent_coef"] == "auto"

@@ -39,12 +39,15 @@ Humanoid-v5:
   n_timesteps: !!float 2e6
 
 # Continuous deceptive mazes (sparse reward: best goal 1.0 far away, deceptive goal 0.8 near)
+# The maze study's recommended configuration (docs/results/mazes.md): the actor's entropy weighed per
+# unit of criterion mass, with SAC's learnt temperature (the default ent_coef "auto").
 sb3_delayed/SMaze-v0: &maze-defaults
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   learning_starts: 1000
   delay: 1
   gammas: [0.99, 0.99]
+  entropy_scale: 'mass'
 
 sb3_delayed/UMaze-v0:
   <<: *maze-defaults

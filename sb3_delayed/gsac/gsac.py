@@ -88,11 +88,13 @@ class GSAC(SAC):
         keeps every level at the scale of level 0 (SAC's critic, ``r / (1 - gamma_0)``) instead of growing
         ``1 / (1 - gamma_d)`` times per level; targets and the actor use the values ``Q_d`` themselves.
     :param entropy_scale: Weight of the actor's entropy term against the criterion ``sum_d w_d Q_d``.
-        ``"step"`` (the paper): ``alpha``, as for one step of reward, so the actor's temperature relative to
-        the values falls by ``1 / (1 - gamma_d)`` per level. ``"mass"``: ``alpha`` times the criterion's
-        weight mass relative to level 0, ``M = sum_d w_d prod_{1<=i<=d} 1 / (1 - gamma_i)`` (the actor
-        maximises ``sum_d w_d Q_d / M - alpha * log pi``), i.e. SAC's trade-off between reward and entropy
-        per unit of discount mass. The critics' targets are the same for both. ``delay=0``: no difference.
+        ``"mass"`` (default): ``alpha`` times the criterion's weight mass relative to level 0,
+        ``M = sum_d w_d prod_{1<=i<=d} 1 / (1 - gamma_i)`` (the actor maximises
+        ``sum_d w_d Q_d / M - alpha * log pi``), i.e. SAC's trade-off between reward and entropy per unit of
+        discount mass, so a learnt ``alpha`` stays at SAC's scale. ``"step"`` (the paper): ``alpha``, as for
+        one step of reward, so the actor's temperature relative to the values falls by ``1 / (1 - gamma_d)``
+        per level (a learnt ``alpha`` then settles about ``M`` times higher and the targets charge that much
+        more entropy). The critics' targets are the same for both. ``delay=0``: no difference.
     :param fast_update: Run the update of ``train`` with less work per step (replay batches gathered from
         tensor views of the buffer, the tanh-Gaussian sample and log-probability without distribution
         objects, the temperature's gradient without autograd, one ``_foreach`` Polyak update, losses logged
@@ -130,7 +132,7 @@ class GSAC(SAC):
         delayed_update_ratio: int = 1,
         critic_layout: str = "separate",
         normalize_levels: bool = True,
-        entropy_scale: str = "step",
+        entropy_scale: str = "mass",
         fast_update: bool = True,
         compile_update: bool = False,
         flush_denormals: bool = True,

@@ -24,6 +24,8 @@ default: &paper-defaults
   delay: 1
   gammas: [0.99, 0.99]
   delayed_update_ratio: 1
+  # the paper's actor loss alpha log pi - Q_D (GSAC's default is entropy_scale "mass")
+  entropy_scale: 'step'
 
 Pendulum-v1:
   <<: *paper-defaults
