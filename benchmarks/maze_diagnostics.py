@@ -23,9 +23,9 @@ Usage::
     python benchmarks/maze_diagnostics.py --out results/mazes_every_step_50k            # every run
     python benchmarks/maze_diagnostics.py --out results/mazes_every_step_50k --arms gsac --seeds 0
 
-Writes ``diagnostics/critic_accuracy.csv``, ``diagnostics/preference.csv``, ``diagnostics/buffer.csv``
-and ``diagnostics/critic_accuracy.png`` in the results folder; finished (run, checkpoint) rows are
-kept and not recomputed.
+Writes ``diagnostics/critic_accuracy.csv``, ``diagnostics/preference.csv``, ``diagnostics/buffer.csv``,
+``diagnostics/critic_accuracy.png`` and ``diagnostics/preference.png`` in the results folder; finished
+(run, checkpoint) rows are kept and not recomputed.
 """
 
 from __future__ import annotations
@@ -383,6 +383,42 @@ def plot_accuracy(rows: list[dict[str, str]], path: Path) -> None:
     plt.close(figure)
 
 
+def plot_preference(rows: list[dict[str, str]], path: Path) -> None:
+    """Per (maze, arm), against training steps: the share of contested cells where the top level's critic,
+    the actor's criterion and the policy's mean action point to the best goal, and where the policy
+    reaches it (mean over seeds)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    arms = sorted({(row["maze"], row["arm"]) for row in rows})
+    figure, axes = plt.subplots(1, len(arms), figsize=(3.2 * len(arms), 3.4), squeeze=False, sharey=True)
+    for ax, (maze, arm) in zip(axes[0], arms, strict=True):
+        selected = [row for row in rows if (row["maze"], row["arm"]) == (maze, arm)]
+        top = max(int(row["level"]) for row in selected)
+        selected = [row for row in selected if int(row["level"]) == top]
+        steps = sorted({int(row["timestep"]) for row in selected})
+        seeds = sorted({row["seed"] for row in selected})
+        measures = {
+            f"critic level {top} argmax": lambda r: float(r["critic_argmax_to_best"]),
+            "actor's criterion argmax": lambda r: float(r["actor_argmax_to_best"]),
+            "policy mean action": lambda r: float(r["policy_mean_to_best"]),
+            "policy reaches best": lambda r: float(r["policy_reaches"] == "best"),
+        }
+        for (label, measure), style in zip(measures.items(), ("--", "-.", ":", "-"), strict=True):
+            shares = [np.mean([measure(r) for r in selected if int(r["timestep"]) == step]) for step in steps]
+            ax.plot(steps, shares, style, marker="o", label=label)
+        ax.set_title(f"{maze} {ALGO_NAMES.get(arm, arm)}\n({len(seeds)} seed(s))", fontsize=8)
+        ax.set_xlabel("training steps")
+        ax.set_ylim(-0.05, 1.05)
+    axes[0, 0].set_ylabel("share of contested cells pointing to best")
+    axes[0, -1].legend(fontsize=6)
+    figure.tight_layout()
+    atomic_save(path, lambda p: figure.savefig(p, format="png", dpi=120))
+    plt.close(figure)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, required=True, help="a benchmarks/mazes.py results folder")
@@ -461,6 +497,8 @@ def main(argv: list[str] | None = None) -> None:
                 )
     if tables["critic_accuracy"]:
         plot_accuracy(tables["critic_accuracy"], diagnostics / "critic_accuracy.png")
+    if tables["preference"]:
+        plot_preference(tables["preference"], diagnostics / "preference.png")
 
 
 if __name__ == "__main__":

@@ -73,6 +73,7 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     assert len(buffer) == 2 * 2 * len(contested)
     assert sum(int(row["transitions"]) for row in buffer if row["timestep"] == "120") <= 4 * 120
     assert (tmp_path / "diagnostics" / "critic_accuracy.png").stat().st_size > 0
+    assert (tmp_path / "diagnostics" / "preference.png").stat().st_size > 0
     # a run trained to its budget but stopped before its evaluation is evaluated, not trained again
     run_dir = tmp_path / "runs" / "UMaze" / "gsac" / "seed_0"
     (run_dir / "run.json").unlink()
