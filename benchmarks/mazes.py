@@ -14,7 +14,16 @@ Three stages, each resumable (a finished file is never recomputed, every file is
 Usage::
 
     python benchmarks/mazes.py --steps 30000 --seeds 0 1 2 3 4     # the sweep (resumes)
+    python benchmarks/mazes.py --steps 60000 --seeds 0 1 2 3 4     # extends the 30k runs to 60k
     python benchmarks/mazes.py --summary-only                      # redraw from finished runs
+    python benchmarks/mazes.py --summary-only --steps 30000        # the 30k evaluations, even if extended
+
+A larger ``--steps`` than a run was trained to *extends* that run from its saved model and replay buffer
+(``models/<maze>/<algo>/seed_<s>.zip`` and ``.../seed_<s>/replay_buffer.pkl``; the episode in progress
+at the old budget is ended as a truncation) instead of training it again; the evaluation of the old budget
+is kept in ``runs/<maze>/<algo>/seed_<s>/budget_<old steps>/`` and ``--steps <old steps>`` still
+summarises it. A run is never shortened: a ``--steps`` below a run's trained budget is refused (unless
+that budget's evaluation was kept in ``budget_<steps>/``), use another ``--out`` folder.
 """
 
 from __future__ import annotations
@@ -22,8 +31,11 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import json
 import os
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -47,6 +59,8 @@ from benchmarks._common import (  # noqa: E402
     bootstrap_mean_ci,
     read_json,
 )
+from benchmarks._common import load_replay_buffer as load_compact_buffer  # noqa: E402
+from benchmarks._common import save_replay_buffer as save_compact_buffer  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
 from sb3_delayed.evaluation import GOALS, PerCellEvaluation, evaluate_per_cell, plot_per_cell  # noqa: E402
@@ -287,6 +301,12 @@ def run_one(
     ``checkpoint_every`` steps and the final replay buffer (for ``benchmarks/maze_diagnostics.py``; the
     buffer at step t is the final buffer's first t transitions); ``training.csv`` in the run folder logs
     the entropy coefficient and the mean training return every 1000 steps.
+
+    A run trained to a smaller budget S (its ``trained.json`` or finished ``run.json``) whose model and
+    replay buffer were saved is extended from them by ``steps - S`` steps (see :func:`extend_model`), its
+    evaluation at S first copied to ``budget_<S>/``; ``run.json`` then records ``extended_from: S`` and the
+    total training time. A run trained to more than ``steps`` is refused (``ValueError``) unless its
+    evaluation at ``steps`` was kept in ``budget_<steps>/``, which is returned.
     """
     run_dir = out_dir / "runs" / maze_name / algo / f"seed_{seed}"
     status = read_json(run_dir / "run.json")
@@ -303,29 +323,64 @@ def run_one(
             status.update(episodes_per_cell=episodes, eval_wall_s=round(time.perf_counter() - start, 1))
             atomic_write_json(run_dir / "run.json", status)
         return status
-    if not claim_run(run_dir):
-        return {"steps": steps, "steps_per_s": None, "train_wall_s": None, "busy": True}
+    archived = read_json(run_dir / f"budget_{steps}" / "run.json")
+    if archived is not None and (run_dir / f"budget_{steps}" / "grid.npz").is_file():
+        # evaluated at this budget before the run was extended beyond it (its model is gone: no reevaluate)
+        return archived
     env_id = MAZES[maze_name]
     checkpoint_dir = model_path.with_suffix("")
     trained = read_json(checkpoint_dir / "trained.json")
+    earlier = trained if trained is not None else status
+    earlier_steps = earlier.get("steps") if earlier is not None else None
+    if isinstance(earlier_steps, int) and earlier_steps > steps:
+        raise ValueError(
+            f"{maze_name} {algo} seed {seed} in {out_dir} was trained to {earlier_steps} steps, more than "
+            f"--steps {steps}: a run is never shortened (its evaluations at smaller budgets are kept in "
+            f"budget_<steps>/ only when it was extended from them); use --steps {earlier_steps} or more, "
+            "or another --out folder"
+        )
+    if not claim_run(run_dir):
+        return {"steps": steps, "steps_per_s": None, "train_wall_s": None, "busy": True}
+    if status is not None and isinstance(status.get("steps"), int) and (run_dir / "grid.npz").is_file():
+        # the evaluation at the smaller budget is kept (the run extended or trained again, it stays valid)
+        archive_evaluation(run_dir, status["steps"])
+    extended_from = None
     if trained is not None and trained.get("steps") == steps and model_path.is_file():
         # trained to this budget, stopped before its evaluation was written: evaluate the saved model
         model = arm_class(algo).load(model_path)
         train_s = float(trained["train_wall_s"])
+        extended_from = trained.get("extended_from")
     else:
-        model = make_model(algo, env_id, seed, hyperparams, env_kwargs)
-        start = time.perf_counter()
+        model = None
+        if isinstance(earlier_steps, int) and 0 < earlier_steps < steps:
+            try:
+                model = extend_model(
+                    algo, env_id, seed, earlier_steps, model_path, hyperparams, env_kwargs, status
+                )
+            except ValueError:
+                (run_dir / "running.pid").unlink(missing_ok=True)
+                raise
         recorder = TrainingRecorder(checkpoint_dir, checkpoint_every)
+        if model is None:
+            model, earlier_train_s = make_model(algo, env_id, seed, hyperparams, env_kwargs), 0.0
+        else:
+            extended_from, earlier_train_s = earlier_steps, float(earlier.get("train_wall_s") or 0.0)
+            recorder.rows = read_training_rows(run_dir / "training.csv", earlier_steps)
+            print(f"  {maze_name} {algo} seed {seed}: extending {earlier_steps} -> {steps} steps", flush=True)
+        start = time.perf_counter()
         model.learn(
-            total_timesteps=steps, callback=[ProgressPrinter(f"{maze_name} {algo} seed {seed}"), recorder]
+            total_timesteps=steps - (extended_from or 0),
+            callback=[ProgressPrinter(f"{maze_name} {algo} seed {seed}"), recorder],
+            reset_num_timesteps=extended_from is None,
         )
-        train_s = time.perf_counter() - start
+        train_s = earlier_train_s + time.perf_counter() - start
         atomic_save(model_path, model.save)
         atomic_save(checkpoint_dir / "replay_buffer.pkl", model.save_replay_buffer)
         atomic_write_text(run_dir / "training.csv", recorder.csv_text())
-        atomic_write_json(
-            checkpoint_dir / "trained.json", {"steps": steps, "train_wall_s": round(train_s, 1)}
-        )
+        trained = {"steps": steps, "train_wall_s": round(train_s, 1)}
+        if extended_from is not None:
+            trained["extended_from"] = extended_from
+        atomic_write_json(checkpoint_dir / "trained.json", trained)
     start = time.perf_counter()
     evaluation = evaluate_per_cell(
         model, env_id, episodes_per_cell=episodes, seed=1000 + seed, env_kwargs=env_kwargs
@@ -345,9 +400,88 @@ def run_one(
         "steps_per_s": round(steps / train_s, 2),
         "eval_wall_s": round(eval_s, 1),
     }
+    if extended_from is not None:
+        status["extended_from"] = extended_from
     atomic_write_json(run_dir / "run.json", status)
     (run_dir / "running.pid").unlink(missing_ok=True)
     return status
+
+
+def archive_evaluation(run_dir: Path, steps: int) -> None:
+    """Copy a finished run's ``grid.npz`` and ``run.json`` (budget ``steps``) to ``budget_<steps>/``."""
+    for name in ("grid.npz", "run.json"):
+        atomic_save(
+            run_dir / f"budget_{steps}" / name,
+            lambda path, source=run_dir / name: shutil.copyfile(source, path),
+        )
+
+
+def end_interrupted_episode(buffer: Any) -> None:
+    """Mark the newest transition of a reloaded replay buffer as a time-limit truncation (``dones =
+    timeouts = 1``): training goes on from a fresh reset, so no (n-step) target may run from the cut
+    episode into the next one, while its one-step target still bootstraps from the stored next observation.
+
+    This is ``_common.load_replay_buffer(..., end_episode=True)`` of the MuJoCo runner, reused as it is:
+    the buffer goes through that runner's compact format (a round trip that leaves every array unchanged).
+    """
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "replay_buffer.npz"
+        save_compact_buffer(buffer, path)
+        load_compact_buffer(buffer, path, end_episode=True)
+
+
+def extend_model(
+    algo: str,
+    env_id: str,
+    seed: int,
+    trained_steps: int,
+    model_path: Path,
+    hyperparams: dict[str, Any],
+    env_kwargs: dict[str, Any] | None,
+    status: dict[str, Any] | None,
+):
+    """The saved model of a run trained to ``trained_steps``, with its replay buffer, ready to train on
+    (``learn(..., reset_num_timesteps=False)``); ``None`` (train from scratch) when the model or the buffer
+    is missing or does not hold ``trained_steps`` steps. ``ValueError`` if the run's ``run.json`` records
+    other hyperparameters than ``hyperparams``.
+
+    The random generators are seeded again from ``(seed, trained_steps)``: the saved model keeps its seed,
+    not the generators' states, and the extension should not replay the first steps' random draws.
+    """
+    buffer_path = model_path.with_suffix("") / "replay_buffer.pkl"
+    if not (model_path.is_file() and buffer_path.is_file()):
+        print(
+            f"  {model_path}: no saved model and replay buffer to extend, training from scratch", flush=True
+        )
+        return None
+    recorded = (status or {}).get("hyperparams")
+    if recorded is not None and recorded != json.loads(json.dumps(hyperparams, default=str)):
+        raise ValueError(
+            f"{model_path} was trained with {recorded}, not the current {hyperparams}: not extended; "
+            "use another --out folder"
+        )
+    model = arm_class(algo).load(model_path, env=gym.make(env_id, **(env_kwargs or {})))
+    model.load_replay_buffer(buffer_path)
+    buffer = model.replay_buffer
+    held = buffer.buffer_size if buffer.full else buffer.pos
+    if model.num_timesteps != trained_steps or held != min(trained_steps, buffer.buffer_size):
+        print(
+            f"  {model_path}: model at {model.num_timesteps} steps, buffer of {held} transitions, not "
+            f"{trained_steps}: training from scratch",
+            flush=True,
+        )
+        return None
+    end_interrupted_episode(buffer)
+    model.set_random_seed(int(np.random.SeedSequence([seed, trained_steps]).generate_state(1)[0]))
+    return model
+
+
+def read_training_rows(path: Path, up_to: int) -> list[dict[str, Any]]:
+    """The rows of a run's ``training.csv`` up to step ``up_to`` (empty if there is none)."""
+    if not path.is_file():
+        return []
+    with open(path, newline="") as handle:
+        return [row for row in csv.DictReader(handle) if int(row["timestep"]) <= up_to]
 
 
 def claim_run(run_dir: Path) -> bool:
@@ -371,15 +505,20 @@ class ProgressPrinter(BaseCallback):
     def __init__(self, name: str, every: int = 2000) -> None:
         super().__init__()
         self.name, self.every = name, every
-        self.start = time.perf_counter()
+        self.start, self.start_steps = time.perf_counter(), 0
+
+    def _on_training_start(self) -> None:
+        # an extended run starts at its earlier budget: the speed counts this call's steps only
+        self.start, self.start_steps = time.perf_counter(), self.model.num_timesteps
 
     def _on_step(self) -> bool:
         if self.num_timesteps % self.every == 0:
             elapsed = time.perf_counter() - self.start
+            speed = (self.num_timesteps - self.start_steps) / elapsed
             episodes = [info["r"] for info in self.model.ep_info_buffer or []]
             recent = f"{np.mean(episodes):.3f}" if episodes else "n/a"
             print(
-                f"  {self.name}: {self.num_timesteps} steps, {self.num_timesteps / elapsed:.1f} steps/s, "
+                f"  {self.name}: {self.num_timesteps} steps, {speed:.1f} steps/s, "
                 f"mean return of the last {len(episodes)} training episodes {recent}",
                 flush=True,
             )
@@ -431,9 +570,15 @@ class TrainingRecorder(BaseCallback):
 def finished_runs(
     out_dir: Path, steps: int | None
 ) -> dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]]:
+    """Per (maze, algo), the seeds and per-cell evaluations of the runs finished at ``steps`` (any budget
+    if ``None``): a run's ``run.json`` and ``grid.npz``, or, for a run extended beyond ``steps``, those it
+    kept in ``budget_<steps>/``."""
     runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]] = {}
     for status_path in sorted(out_dir.glob("runs/*/*/seed_*/run.json")):
         status = read_json(status_path)
+        if steps is not None and (status is None or status["steps"] != steps):
+            status_path = status_path.parent / f"budget_{steps}" / "run.json"
+            status = read_json(status_path)
         grid_path = status_path.parent / "grid.npz"
         if status is None or not grid_path.is_file() or (steps is not None and status["steps"] != steps):
             continue

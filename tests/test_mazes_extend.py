@@ -1,0 +1,84 @@
+"""The maze benchmark extends a finished run to a larger budget from its saved model and replay buffer."""
+
+import csv
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from stable_baselines3.common.save_util import load_from_pkl
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from benchmarks import mazes  # noqa: E402
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    lines = [line for line in path.read_text().splitlines() if not line.startswith("#")]
+    return list(csv.DictReader(lines))
+
+
+def test_a_larger_budget_extends_the_run_and_keeps_the_smaller_budgets_evaluation(tmp_path):
+    arguments = ["--seeds", "0", "--episodes-per-cell", "1", "--out", str(tmp_path), "--mazes", "UMaze"]
+    arguments += ["--algos", "gsac_mass", "--goal-payment", "every_step", "--checkpoint-every", "120"]
+    mazes.main(arguments + ["--steps", "240"])
+    run_dir = tmp_path / "runs" / "UMaze" / "gsac_mass" / "seed_0"
+    model_dir = tmp_path / "models" / "UMaze" / "gsac_mass" / "seed_0"
+    before = {name: (run_dir / name).read_bytes() for name in ("grid.npz", "run.json")}
+    earlier = json.loads(before["run.json"])
+    assert earlier["steps"] == 240 and "extended_from" not in earlier
+    buffer_240 = load_from_pkl(model_dir / "replay_buffer.pkl")
+    assert buffer_240.pos == 240 and buffer_240.dones[239, 0] == 0  # 100-step episodes: 239 is mid-episode
+    # training.csv logs every 1000 steps: rows stand in for the earlier ones (one beyond 240, dropped)
+    (run_dir / "training.csv").write_text(
+        "timestep,ent_coef,train_return\n120,0.5,0.25\n240,0.4,0.5\n300,0.3,0.75\n"
+    )
+    shutil.copy(model_dir / "replay_buffer.pkl", tmp_path / "buffer_240.pkl")
+
+    mazes.main(arguments + ["--steps", "360"])
+    status = json.loads((run_dir / "run.json").read_text())
+    assert status["steps"] == 360 and status["extended_from"] == 240
+    assert status["train_wall_s"] >= earlier["train_wall_s"]
+    trained = json.loads((model_dir / "trained.json").read_text())
+    assert trained["steps"] == 360 and trained["extended_from"] == 240
+    assert trained["train_wall_s"] == status["train_wall_s"]
+    # the smaller budget's evaluation, kept as it was
+    assert {p.name for p in (run_dir / "budget_240").iterdir()} == {"grid.npz", "run.json"}
+    assert all((run_dir / "budget_240" / name).read_bytes() == data for name, data in before.items())
+    # the model went on from step 240 (checkpoints every 120 steps on the run's step count)
+    model = mazes.arm_class("gsac_mass").load(tmp_path / "models" / "UMaze" / "gsac_mass" / "seed_0.zip")
+    assert model.num_timesteps == 360
+    assert {p.name for p in model_dir.glob("step_*.zip")} == {"step_120.zip", "step_240.zip", "step_360.zip"}
+    # the buffer holds the 240 earlier transitions, the cut episode ended as a truncation, then 120 more
+    buffer = load_from_pkl(model_dir / "replay_buffer.pkl")
+    assert buffer.pos == 360 and not buffer.full
+    assert buffer.dones[239, 0] == 1 and buffer.timeouts[239, 0] == 1
+    for name in ("observations", "next_observations", "actions", "rewards"):
+        assert np.array_equal(getattr(buffer, name)[:240], getattr(buffer_240, name)[:240]), name
+    assert np.array_equal(buffer.dones[:239], buffer_240.dones[:239])
+    assert np.array_equal(buffer.timeouts[:239], buffer_240.timeouts[:239])
+    # the earlier training rows are kept (none is logged between 240 and 360)
+    rows = read_csv(run_dir / "training.csv")
+    assert [row["timestep"] for row in rows] == ["120", "240"]
+
+    # either budget is summarised; the smaller from budget_240/
+    for steps in ("240", "360"):
+        mazes.main(arguments + ["--summary-only", "--steps", steps])
+        summary = read_csv(tmp_path / "summary.csv")
+        assert [(row["algo"], row["seeds"]) for row in summary] == [("gsac_mass", "0")], steps
+    # --steps 360: one row per cell of the extended run's grid, not also of its budget_240 copy
+    grid = mazes.PerCellEvaluation.load(str(run_dir / "grid.npz"))
+    assert len(read_csv(tmp_path / "per_cell.csv")) == np.isfinite(grid.mean_return).sum()
+    assert mazes.finished_runs(tmp_path, None)[("UMaze", "gsac_mass")][0][0] == 0
+
+    # resumed at either budget, nothing is trained or evaluated again; a smaller budget is refused
+    stamps = {path: path.stat().st_mtime_ns for path in (run_dir / "grid.npz", model_dir / "step_360.zip")}
+    assert mazes.run_one(tmp_path, "UMaze", "gsac_mass", 0, 240, {}, 1)["steps"] == 240
+    mazes.main(arguments + ["--steps", "360"])
+    mazes.main(arguments + ["--steps", "240"])
+    assert all(path.stat().st_mtime_ns == stamp for path, stamp in stamps.items())
+    with pytest.raises(ValueError, match="never shortened"):
+        mazes.main(arguments + ["--steps", "120"])
+    assert not (run_dir / "running.pid").exists()
