@@ -64,6 +64,7 @@ from benchmarks._common import save_replay_buffer as save_compact_buffer  # noqa
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
 from sb3_delayed.evaluation import GOALS, PerCellEvaluation, evaluate_per_cell, plot_per_cell  # noqa: E402
+from sb3_delayed.gsac.fast import denormals_flushed  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 MAZES = {"SMaze": "sb3_delayed/SMaze-v0", "UMaze": "sb3_delayed/UMaze-v0"}
@@ -743,6 +744,35 @@ def check_env_kwargs(out_dir: Path, env_kwargs: dict[str, Any]) -> dict[str, Any
     return env_kwargs
 
 
+def run_sweep(
+    args: argparse.Namespace, settings: dict[str, dict[str, Any]], env_kwargs: dict[str, Any]
+) -> None:
+    """Train and evaluate every (seed, maze, arm) of the command line, seed-major."""
+    for seed in args.seeds:
+        for maze_name in args.mazes:
+            for algo in args.algos:
+                status = run_one(
+                    args.out,
+                    maze_name,
+                    algo,
+                    seed,
+                    args.steps,
+                    settings[maze_name][algo],
+                    args.episodes_per_cell,
+                    args.reevaluate,
+                    env_kwargs,
+                    args.checkpoint_every,
+                )
+                if status.get("busy"):
+                    print(f"{maze_name} {algo} seed {seed}: being trained by another process, skipped")
+                    continue
+                print(
+                    f"{maze_name} {algo} seed {seed}: {status['steps']} steps, "
+                    f"{status['steps_per_s']} steps/s, train {status['train_wall_s']} s",
+                    flush=True,
+                )
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=30_000, help="training steps per run")
@@ -773,9 +803,6 @@ def main(argv: list[str] | None = None) -> None:
     import torch
 
     torch.set_num_threads(1)
-    # every arm alike: denormal floats (e.g. Adam moments of dead ReLU units) flushed to zero, which GSAC's
-    # train() does by itself (flush_denormals=True); without it stock SAC slows down as they accumulate
-    torch.set_flush_denormal(True)
     settings = {maze: checked_hyperparams(env_id, args.hyperparams_dir) for maze, env_id in MAZES.items()}
     env_kwargs = check_env_kwargs(args.out, {"goal_payment": args.goal_payment})
     if not args.summary_only:
@@ -794,29 +821,11 @@ def main(argv: list[str] | None = None) -> None:
         if command not in commands:
             atomic_write_text(commands_path, "\n".join(commands + [command]) + "\n")
         # seed-major order: both algorithms on both mazes get their first seeds before anyone gets a fifth
-        for seed in args.seeds:
-            for maze_name in args.mazes:
-                for algo in args.algos:
-                    status = run_one(
-                        args.out,
-                        maze_name,
-                        algo,
-                        seed,
-                        args.steps,
-                        settings[maze_name][algo],
-                        args.episodes_per_cell,
-                        args.reevaluate,
-                        env_kwargs,
-                        args.checkpoint_every,
-                    )
-                    if status.get("busy"):
-                        print(f"{maze_name} {algo} seed {seed}: being trained by another process, skipped")
-                        continue
-                    print(
-                        f"{maze_name} {algo} seed {seed}: {status['steps']} steps, "
-                        f"{status['steps_per_s']} steps/s, train {status['train_wall_s']} s",
-                        flush=True,
-                    )
+        # every arm alike: denormal floats (e.g. Adam moments of dead ReLU units) flushed to zero, which
+        # GSAC's train() does by itself (flush_denormals=True); without it stock SAC slows down as they
+        # accumulate. The caller's setting is restored afterwards.
+        with denormals_flushed():
+            run_sweep(args, settings, env_kwargs)
     for row in summarize(args.out, args.steps, command):
         print(row)
     print(f"wall time {time.perf_counter() - start:.1f} s")
