@@ -626,7 +626,8 @@ def headline_metrics(grids: list[PerCellEvaluation], contested: list[tuple[int, 
     return metrics
 
 
-def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, Any]]:
+def summarize(out_dir: Path, steps: int | None, command: str, tag: str = "") -> list[dict[str, Any]]:
+    """``per_cell<tag>.csv``, ``summary<tag>.csv`` and ``<maze><tag>.png`` of a budget's finished runs."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -681,14 +682,14 @@ def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, 
                 "cells_mostly_best_per_seed": " ".join(f"{v:.3f}" for v in per_seed_best),
             }
         )
-    atomic_write_text(out_dir / "per_cell.csv", per_cell.getvalue())
+    atomic_write_text(out_dir / f"per_cell{tag}.csv", per_cell.getvalue())
     if summary_rows:
         summary = io.StringIO()
         summary.write(f"# {command}\n")
         writer = csv.DictWriter(summary, fieldnames=list(summary_rows[0]), lineterminator="\n")
         writer.writeheader()
         writer.writerows(summary_rows)
-        atomic_write_text(out_dir / "summary.csv", summary.getvalue())
+        atomic_write_text(out_dir / f"summary{tag}.csv", summary.getvalue())
 
     for maze_name in MAZES:
         arms = [(algo, runs[(maze_name, algo)]) for algo in ALGOS if (maze_name, algo) in runs]
@@ -724,7 +725,7 @@ def summarize(out_dir: Path, steps: int | None, command: str) -> list[dict[str, 
         figure.colorbar(share, ax=axes[1, :].tolist(), shrink=0.8)
         figure.colorbar(share, ax=axes[2, :].tolist(), shrink=0.8)
         atomic_save(
-            out_dir / f"{maze_name}.png", lambda path, f=figure: f.savefig(path, format="png", dpi=130)
+            out_dir / f"{maze_name}{tag}.png", lambda path, f=figure: f.savefig(path, format="png", dpi=130)
         )
         plt.close(figure)
     return summary_rows
@@ -793,6 +794,11 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--summary-only", action="store_true", help="only redraw CSV and figures")
     parser.add_argument(
+        "--summary-tag",
+        default="",
+        help="suffix of the summary files (e.g. _50k), to keep the summaries of several budgets side by side",
+    )
+    parser.add_argument(
         "--reevaluate", action="store_true", help="re-run the per-cell evaluation of finished runs"
     )
     args = parser.parse_args(argv)
@@ -826,7 +832,7 @@ def main(argv: list[str] | None = None) -> None:
         # accumulate. The caller's setting is restored afterwards.
         with denormals_flushed():
             run_sweep(args, settings, env_kwargs)
-    for row in summarize(args.out, args.steps, command):
+    for row in summarize(args.out, args.steps, command, args.summary_tag):
         print(row)
     print(f"wall time {time.perf_counter() - start:.1f} s")
 

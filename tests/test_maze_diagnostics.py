@@ -58,6 +58,10 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
         saved = {"step_120.zip", "step_240.zip", "replay_buffer.pkl", "trained.json"}
         assert {p.name for p in model_dir.iterdir()} == saved
         assert (tmp_path / "runs" / "UMaze" / arm / "seed_0" / "training.csv").is_file()
+    # the summary of one budget under its own names
+    mazes.main(arguments + ["--summary-only", "--summary-tag", "_240"])
+    for name in ("summary_240.csv", "per_cell_240.csv", "UMaze_240.png"):
+        assert (tmp_path / name).is_file(), name
     settings = mazes.checked_hyperparams("sb3_delayed/UMaze-v0", mazes.REPO_ROOT / "zoo_hyperparams")
     assert settings["sac_g995"]["gamma"] == 0.995 and "delay" not in settings["sac_g995"]
     small = ["--out", str(tmp_path), "--horizon", "20", "--rollouts", "1", "--buffer-states", "2"]
