@@ -129,6 +129,18 @@ def test_demo_trains_evaluates_solves_and_plots(tmp_path, capsys):
     assert GSAC.load(result.save_path / f"{ENV}.zip", buffer_size=1).num_timesteps == 150
     assert f"GSAC mean return over 1 episodes: {result.mean_return:.1f}" in out
     assert -200 * 16.3 <= result.mean_return <= 0  # Pendulum's reward per step lies in [-16.3, 0]
+    # stock SAC: same steps and seed, the shipped sac.yml, evaluated on the same episodes
+    from stable_baselines3 import SAC
+
+    assert result.sac_save_path.parent == tmp_path / "logs" / "sac"
+    assert result.save_path.parent == tmp_path / "logs" / "gsac"
+    sac = SAC.load(result.sac_save_path / f"{ENV}.zip", buffer_size=1)
+    assert type(sac) is SAC and sac.num_timesteps == 150 and sac.seed == 0
+    sac_config = (result.sac_save_path / ENV / "args.yml").read_text()
+    assert "zoo_hyperparams/sac.yml" in sac_config.replace("\\", "/")
+    assert f"SAC mean return over 1 episodes: {result.sac_mean_return:.1f}" in out
+    assert -200 * 16.3 <= result.sac_mean_return <= 0
+    assert f"random actions on the same episodes: {result.random_mean_return:.1f}" in out
     # corridor: geometric D = 0 against delayed D = 5, success rates printed and checked by walking
     geometric, delayed = result.corridor
     assert (geometric.delay, delayed.delay) == (0, 5)
@@ -143,6 +155,15 @@ def test_demo_trains_evaluates_solves_and_plots(tmp_path, capsys):
     assert delayed.success_rate > geometric.success_rate  # the delayed criterion crosses the penalty zone
     summary = (tmp_path / "demo" / "summary.txt").read_text()
     assert f"D = 5: success rate {delayed.success_rate:.4f}" in summary and "wall time" in summary
-    assert sorted(path.name for path in result.figures) == ["corridor.png", "pendulum_gsac.png"]
+    assert f"GSAC (D = 1, gammas = [0.99, 0.99]) on {ENV}, 150 steps, seed 0" in summary
+    assert f"episodes {result.mean_return:.1f} +/- {result.std_return:.1f}" in summary
+    assert f"SAC on {ENV}, 150 steps, seed 0" in summary
+    assert f"episodes {result.sac_mean_return:.1f} +/- {result.sac_std_return:.1f}" in summary
+    assert sorted(path.name for path in result.figures) == ["corridor.png", "pendulum_gsac_vs_sac.png"]
+    assert sorted(path.name for path in (tmp_path / "demo").iterdir()) == [
+        "corridor.png",
+        "pendulum_gsac_vs_sac.png",
+        "summary.txt",
+    ]
     for path in result.figures:
         assert path.parent == tmp_path / "demo" and path.read_bytes()[:4] == b"\x89PNG"

@@ -1,14 +1,17 @@
 """``sb3-delayed demo`` (what ``make demo`` runs): a few minutes' tour of the package.
 
-1. GSAC with delay D = 1 trains on Pendulum-v1 for a few thousand steps through the same code path as
-   ``sb3-delayed train`` (rl_zoo3, the shipped ``zoo_hyperparams/gsac.yml``), with a progress bar; the
-   saved model is evaluated against random actions on the same episodes.
+1. GSAC with delay D = 1 and stock SAC train on Pendulum-v1 for the same few thousand steps and seed,
+   both through the same code path as ``sb3-delayed train`` (rl_zoo3, the shipped
+   ``zoo_hyperparams/gsac.yml`` and ``zoo_hyperparams/sac.yml``), with a progress bar; both saved models
+   are evaluated on the same episodes, next to random actions on those episodes.
 2. The 2000-cell corridor (``sb3_delayed/Corridor-v0``: deceptive 0.9 at cell 0, best 1.0 at the last
    cell, penalty -1 on cells 990..1010) is solved exactly by delayed policy iteration with the geometric
    discount (D = 0) and a delayed one (D = 5, all gamma_d equal), from the gamma_0-optimal policy; the
    success rate is the share of start cells from which the policy ends in the best cell.
-3. Figures go to ``results/demo/``: ``pendulum_gsac.png`` (learning curves), ``corridor.png``
-   (discount weights and per-cell success).
+3. Figures go to the output folder (default ``logs/demo/``, git-ignored; the figures committed under
+   ``results/demo/`` are made by the explicit ``sb3-delayed demo -o results/demo``):
+   ``pendulum_gsac_vs_sac.png`` (learning curves of both algorithms), ``corridor.png`` (discount weights
+   and per-cell success), with ``summary.txt``.
 """
 
 from __future__ import annotations
@@ -23,6 +26,9 @@ import gymnasium as gym
 import numpy as np
 
 ENV_ID = "Pendulum-v1"
+#: the demo's Pendulum algorithms, in training order (rl_zoo3 names): stock SAC, then GSAC
+ALGOS = ("sac", "gsac")
+DEFAULT_OUTPUT_DIR = "logs/demo"
 CORRIDOR_ID = "sb3_delayed/Corridor-v0"
 
 
@@ -40,7 +46,7 @@ class CorridorResult:
 
 @dataclass
 class DemoResult:
-    """What the demo measured and wrote."""
+    """What the demo measured and wrote (``mean_return``, ``std_return``, ``save_path``: GSAC's)."""
 
     mean_return: float
     std_return: float
@@ -49,16 +55,33 @@ class DemoResult:
     figures: list[Path]
     save_path: Path
     seconds: float
+    #: stock SAC, same steps, seed and evaluation episodes as GSAC
+    sac_mean_return: float
+    sac_std_return: float
+    sac_save_path: Path
 
 
-def evaluate_pendulum(save_path: Path, n_episodes: int, seed: int) -> tuple[float, float, float]:
-    """Mean and std of the deterministic return of the saved model, and the random-action mean, same seeds."""
+def _algo_class(algo: str) -> type:
+    from sb3_delayed.zoo.registry import register_algorithms
+
+    return register_algorithms()[algo]
+
+
+def evaluate_pendulum(
+    save_path: Path, n_episodes: int, seed: int, algo: str = "gsac"
+) -> tuple[float, float, float]:
+    """
+    Mean and std of the deterministic return of the saved model, and the random-action mean, same seeds.
+
+    :param save_path: the run folder (holds ``Pendulum-v1.zip``)
+    :param n_episodes: evaluation episodes
+    :param seed: seed of the evaluation environment (the same episodes for every model)
+    :param algo: the rl_zoo3 name of the model's algorithm (``gsac``, ``sac``, ...)
+    """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    from sb3_delayed.gsac import GSAC
-
-    model = GSAC.load(save_path / f"{ENV_ID}.zip", buffer_size=1, device="cpu")
+    model = _algo_class(algo).load(save_path / f"{ENV_ID}.zip", buffer_size=1, device="cpu")
     env = make_vec_env(ENV_ID, n_envs=1, seed=seed)
     mean_return, std_return = evaluate_policy(model, env, n_eval_episodes=n_episodes, deterministic=True)
 
@@ -96,22 +119,40 @@ def solve_corridor_delays(delays: Sequence[int], gamma: float) -> tuple[list[Cor
     return results, corridor
 
 
-def plot_pendulum(save_path: Path, output: Path, title: str) -> Path:
+def plot_pendulum(runs: dict[str, Path], output: Path, title: str) -> Path:
+    """Learning curves (training episodes, deterministic evaluations) of each labelled run on one axis."""
     import matplotlib.pyplot as plt
 
     from sb3_delayed.zoo.plotting import load_run
 
-    run = load_run(save_path, episode_window=1)
     figure, axis = plt.subplots(figsize=(6.5, 4))
-    if run.train_timesteps is not None:
-        axis.plot(run.train_timesteps, run.train_returns, "o-", alpha=0.6, label="training episodes")
-    if run.eval_timesteps is not None:
-        axis.plot(run.eval_timesteps, run.eval_returns, "s-", linewidth=2, label="evaluation (deterministic)")
+    for index, (label, save_path) in enumerate(runs.items()):
+        run = load_run(save_path, episode_window=1)
+        color = f"C{index}"
+        if run.train_timesteps is not None:
+            axis.plot(
+                run.train_timesteps,
+                run.train_returns,
+                "o-",
+                color=color,
+                alpha=0.35,
+                markersize=3,
+                label=f"{label}: training episodes",
+            )
+        if run.eval_timesteps is not None:
+            axis.plot(
+                run.eval_timesteps,
+                run.eval_returns,
+                "s-",
+                color=color,
+                linewidth=2,
+                label=f"{label}: evaluation (deterministic)",
+            )
     axis.set_xlabel("timesteps")
     axis.set_ylabel("episode return")
     axis.set_title(title)
     axis.grid(alpha=0.3)
-    axis.legend()
+    axis.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(output, dpi=120)
     plt.close(figure)
@@ -166,7 +207,7 @@ def run_demo(
     n_timesteps: int = 6000,
     seed: int = 0,
     eval_episodes: int = 10,
-    output_dir: str | Path = "results/demo",
+    output_dir: str | Path = DEFAULT_OUTPUT_DIR,
     log_folder: str | Path = "logs",
     corridor_delay: int = 5,
     corridor_gamma: float = 0.999,
@@ -177,11 +218,11 @@ def run_demo(
     """
     Run the demo (see the module docstring).
 
-    :param n_timesteps: GSAC training steps on Pendulum-v1
+    :param n_timesteps: training steps on Pendulum-v1 (GSAC and SAC each)
     :param seed: seed of training and evaluation
     :param eval_episodes: episodes of the final evaluation
-    :param output_dir: folder of the figures
-    :param log_folder: rl_zoo3 log folder of the training run (``sb3-delayed enjoy -f`` replays it)
+    :param output_dir: folder of the figures and ``summary.txt`` (default ``logs/demo``, git-ignored)
+    :param log_folder: rl_zoo3 log folder of the training runs (``sb3-delayed enjoy -f`` replays them)
     :param corridor_delay: the delayed criterion's D on the corridor (compared with D = 0)
     :param corridor_gamma: the corridor's common discount gamma_0 = .. = gamma_D
     :param num_threads: torch threads (1 is fastest for these small networks on a few cores)
@@ -202,41 +243,55 @@ def run_demo(
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
 
-    print(f"[1/3] GSAC (delay 1) on {ENV_ID}: {n_timesteps} steps with sb3-delayed train")
     if training_evals < 1:
         raise ValueError(f"training_evals must be >= 1, got {training_evals}")
     eval_freq = max(n_timesteps // training_evals, 1)
-    manager = train(
-        [
-            "--algo",
-            "gsac",
-            "--env",
-            ENV_ID,
-            "-n",
-            str(n_timesteps),
-            "-f",
-            str(log_folder),
-            "--seed",
-            str(seed),
-            "-P",
-            "--eval-freq",
-            str(eval_freq),
-            "--eval-episodes",
-            "2",
-            "--num-threads",
-            str(num_threads),
-            "--verbose",
-            "0",
-        ]
-    )
-    assert manager is not None
-    save_path = Path(manager.save_path)
-    mean_return, std_return, random_mean = evaluate_pendulum(save_path, eval_episodes, seed=seed + 1)
-    discount_text = f"D = {manager.saved_config['delay']}, gammas = {manager.saved_config['gammas']}"
-    print(
-        f"GSAC mean return over {eval_episodes} episodes: {mean_return:.1f} +/- {std_return:.1f} "
-        f"(random actions on the same episodes: {random_mean:.1f}); model in {save_path}"
-    )
+    names = {"sac": "SAC", "gsac": "GSAC"}
+    save_paths: dict[str, Path] = {}
+    returns: dict[str, tuple[float, float]] = {}
+    random_mean = float("nan")
+    discount_text = ""
+    print(f"[1/3] SAC and GSAC (delay 1) on {ENV_ID}: {n_timesteps} steps each with sb3-delayed train")
+    for algo in ALGOS:
+        print(f"  {names[algo]}: training")
+        manager = train(
+            [
+                "--algo",
+                algo,
+                "--env",
+                ENV_ID,
+                "-n",
+                str(n_timesteps),
+                "-f",
+                str(log_folder),
+                "--seed",
+                str(seed),
+                "-P",
+                "--eval-freq",
+                str(eval_freq),
+                "--eval-episodes",
+                "2",
+                "--num-threads",
+                str(num_threads),
+                "--verbose",
+                "0",
+            ]
+        )
+        assert manager is not None
+        save_paths[algo] = Path(manager.save_path)
+        mean, std, random_mean = evaluate_pendulum(save_paths[algo], eval_episodes, seed=seed + 1, algo=algo)
+        returns[algo] = (mean, std)
+        if algo == "gsac":
+            discount_text = f"D = {manager.saved_config['delay']}, gammas = {manager.saved_config['gammas']}"
+    for algo in ALGOS:
+        mean, std = returns[algo]
+        print(
+            f"{names[algo]} mean return over {eval_episodes} episodes: {mean:.1f} +/- {std:.1f}; "
+            f"model in {save_paths[algo]}"
+        )
+    print(f"random actions on the same episodes: {random_mean:.1f}")
+    mean_return, std_return = returns["gsac"]
+    sac_mean, sac_std = returns["sac"]
 
     print(f"[2/3] Corridor ({CORRIDOR_ID}): delayed policy iteration, all gamma_d = {corridor_gamma}")
     corridor_results, corridor = solve_corridor_delays([0, corridor_delay], corridor_gamma)
@@ -250,7 +305,11 @@ def run_demo(
 
     print(f"[3/3] Figures in {output_dir}")
     figures = [
-        plot_pendulum(save_path, output_dir / "pendulum_gsac.png", f"GSAC ({discount_text}) on {ENV_ID}"),
+        plot_pendulum(
+            {f"GSAC ({discount_text})": save_paths["gsac"], "SAC": save_paths["sac"]},
+            output_dir / "pendulum_gsac_vs_sac.png",
+            f"GSAC against SAC on {ENV_ID}, {n_timesteps} steps, seed {seed}",
+        ),
         plot_corridor(corridor_results, corridor, corridor_gamma, output_dir / "corridor.png"),
     ]
     for figure in figures:
@@ -260,7 +319,10 @@ def run_demo(
     lines = [
         f"command: {command or f'run_demo(n_timesteps={n_timesteps}, seed={seed})'}",
         f"GSAC ({discount_text}) on {ENV_ID}, {n_timesteps} steps, seed {seed}: mean return over "
-        f"{eval_episodes} episodes {mean_return:.1f} +/- {std_return:.1f} (random: {random_mean:.1f})",
+        f"{eval_episodes} episodes {mean_return:.1f} +/- {std_return:.1f}",
+        f"SAC on {ENV_ID}, {n_timesteps} steps, seed {seed}: mean return over "
+        f"{eval_episodes} episodes {sac_mean:.1f} +/- {sac_std:.1f}",
+        f"random actions on the same {eval_episodes} episodes: mean return {random_mean:.1f}",
     ]
     lines += [
         f"corridor, gamma_d = {corridor_gamma}, D = {result.delay}: success rate {result.success_rate:.4f} "
@@ -271,18 +333,38 @@ def run_demo(
     summary.write_text("\n".join(lines) + "\n")
     print(f"  {summary}")
     print(f"Demo done in {seconds:.0f} s")
-    return DemoResult(mean_return, std_return, random_mean, corridor_results, figures, save_path, seconds)
+    return DemoResult(
+        mean_return=mean_return,
+        std_return=std_return,
+        random_mean_return=random_mean,
+        corridor=corridor_results,
+        figures=figures,
+        save_path=save_paths["gsac"],
+        seconds=seconds,
+        sac_mean_return=sac_mean,
+        sac_std_return=sac_std,
+        sac_save_path=save_paths["sac"],
+    )
 
 
 def demo_main(argv: Sequence[str]) -> DemoResult:
     """``sb3-delayed demo``: parse ``argv`` and call :func:`run_demo`."""
     parser = argparse.ArgumentParser(prog="sb3-delayed demo", description=__doc__.split("\n")[0])
     parser.add_argument(
-        "-n", "--n-timesteps", type=int, default=6000, help="GSAC training steps on Pendulum-v1"
+        "-n",
+        "--n-timesteps",
+        type=int,
+        default=6000,
+        help="training steps on Pendulum-v1 (GSAC and SAC each)",
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-episodes", type=int, default=10, help="episodes of the final evaluation")
-    parser.add_argument("-o", "--output-dir", default="results/demo", help="folder of the figures")
+    parser.add_argument(
+        "-o",
+        "--output-dir",
+        default=DEFAULT_OUTPUT_DIR,
+        help=f"folder of the figures and summary.txt (default {DEFAULT_OUTPUT_DIR}, git-ignored)",
+    )
     parser.add_argument("-f", "--log-folder", default="logs", help="rl_zoo3 log folder of the training run")
     parser.add_argument("--corridor-delay", type=int, default=5, help="D of the delayed corridor criterion")
     parser.add_argument("--corridor-gamma", type=float, default=0.999, help="common discount on the corridor")
