@@ -399,7 +399,7 @@ def plot_preference(rows: list[dict[str, str]], path: Path) -> None:
         top = max(int(row["level"]) for row in selected)
         selected = [row for row in selected if int(row["level"]) == top]
         steps = sorted({int(row["timestep"]) for row in selected})
-        seeds = sorted({row["seed"] for row in selected})
+        seeds = sorted({str(row["seed"]) for row in selected})
         measures = {
             f"critic level {top} argmax": lambda r: float(r["critic_argmax_to_best"]),
             "actor's criterion argmax": lambda r: float(r["actor_argmax_to_best"]),
