@@ -282,7 +282,14 @@ def load_replay_buffer(buffer: Any, path: str | os.PathLike, end_episode: bool =
             targets[name][: len(rows)] = rows
         buffer.pos = int(data["pos"])
         buffer.full = bool(data["full"])
-    if end_episode and (buffer.full or buffer.pos > 0):
+    if end_episode:
+        end_last_episode(buffer)
+
+
+def end_last_episode(buffer: Any) -> None:
+    """Mark the newest stored transition of each env as a time-limit truncation (``dones = timeouts = 1``):
+    training goes on from a fresh reset, so no (n-step) target may run from the cut episode into the next."""
+    if buffer.full or buffer.pos > 0:
         last = (buffer.pos - 1) % buffer.buffer_size
         for flag in ("dones", "timeouts"):
             if isinstance(getattr(buffer, flag, None), np.ndarray):

@@ -50,7 +50,7 @@ import torch as th  # noqa: E402
 
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import atomic_save, atomic_write_text, read_json  # noqa: E402
-from benchmarks.mazes import ALGO_NAMES, MAZES, arm_class  # noqa: E402
+from benchmarks.mazes import ALGO_NAMES, MAZES, arm_class, contested_cells, ent_coef_of  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 
 ACCURACY_COLUMNS = [
@@ -75,13 +75,6 @@ def model_levels(model: Any) -> tuple[list[float], np.ndarray, float]:
     if hasattr(model, "delay_weights"):
         return list(model.gammas), np.asarray(model.delay_weights), float(model._actor_value_scale)
     return [float(model.gamma)], np.ones(1), 1.0
-
-
-def ent_coef_of(model: Any) -> float:
-    log_ent_coef = getattr(model, "log_ent_coef", None)
-    if log_ent_coef is not None:
-        return float(log_ent_coef.detach().exp().item())
-    return float(model.ent_coef_tensor.item())
 
 
 @th.no_grad()
@@ -220,16 +213,6 @@ def critic_accuracy(
 # ----------------------------------------------------------------------------------------------
 # 2. Preference at the contested cells
 # ----------------------------------------------------------------------------------------------
-def contested_cells(out_dir: Path, maze_name: str) -> list[tuple[int, int]]:
-    """Non-goal cells from which a ``gamma = 0.99`` agent prefers the deceptive goal (``geometry.csv``)."""
-    lines = [line for line in (out_dir / "geometry.csv").read_text().splitlines() if not line.startswith("#")]
-    return [
-        (int(row["row"]), int(row["col"]))
-        for row in csv.DictReader(lines)
-        if row["maze"] == maze_name and row["sac_prefers"] == "deceptive"
-    ]
-
-
 def reached_goal(model: Any, env_id: str, env_kwargs: dict[str, Any], cell: tuple[int, int]) -> str:
     env = gym.make(env_id, **{**env_kwargs, "position_noise_range": 0.0})
     obs, _ = env.reset(seed=0, options={"reset_cell": cell})
@@ -440,7 +423,7 @@ def main(argv: list[str] | None = None) -> None:
     env_kwargs = read_json(args.out / "env_kwargs.json") or {}
     for maze_name in args.mazes:
         env_id = MAZES[maze_name]
-        cells = contested_cells(args.out, maze_name)
+        cells = contested_cells(args.out).get(maze_name, [])
         for model_dir in sorted((args.out / "models" / maze_name).glob("*/seed_*")):
             if not model_dir.is_dir():
                 continue

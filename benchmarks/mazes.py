@@ -35,7 +35,6 @@ import json
 import os
 import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -57,10 +56,9 @@ from benchmarks._common import (  # noqa: E402
     atomic_write_json,
     atomic_write_text,
     bootstrap_mean_ci,
+    end_last_episode,
     read_json,
 )
-from benchmarks._common import load_replay_buffer as load_compact_buffer  # noqa: E402
-from benchmarks._common import save_replay_buffer as save_compact_buffer  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
 from sb3_delayed.evaluation import GOALS, PerCellEvaluation, evaluate_per_cell, plot_per_cell  # noqa: E402
@@ -417,20 +415,6 @@ def archive_evaluation(run_dir: Path, steps: int) -> None:
         )
 
 
-def end_interrupted_episode(buffer: Any) -> None:
-    """Mark the newest transition of a reloaded replay buffer as a time-limit truncation (``dones =
-    timeouts = 1``): training goes on from a fresh reset, so no (n-step) target may run from the cut
-    episode into the next one, while its one-step target still bootstraps from the stored next observation.
-
-    This is ``_common.load_replay_buffer(..., end_episode=True)`` of the MuJoCo runner, reused as it is:
-    the buffer goes through that runner's compact format (a round trip that leaves every array unchanged).
-    """
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "replay_buffer.npz"
-        save_compact_buffer(buffer, path)
-        load_compact_buffer(buffer, path, end_episode=True)
-
-
 def extend_model(
     algo: str,
     env_id: str,
@@ -472,7 +456,7 @@ def extend_model(
             flush=True,
         )
         return None
-    end_interrupted_episode(buffer)
+    end_last_episode(buffer)
     model.set_random_seed(int(np.random.SeedSequence([seed, trained_steps]).generate_state(1)[0]))
     return model
 
@@ -526,6 +510,14 @@ class ProgressPrinter(BaseCallback):
         return True
 
 
+def ent_coef_of(model: Any) -> float:
+    """The entropy coefficient alpha of a SAC or GSAC model, learnt or fixed."""
+    log_ent_coef = getattr(model, "log_ent_coef", None)
+    if log_ent_coef is not None:
+        return float(log_ent_coef.detach().exp().item())
+    return float(model.ent_coef_tensor.item())
+
+
 class TrainingRecorder(BaseCallback):
     """Every ``every`` steps: the entropy coefficient and mean training return; a checkpoint every
     ``checkpoint_every`` steps (``<checkpoint_dir>/step_<n>.zip``)."""
@@ -538,12 +530,7 @@ class TrainingRecorder(BaseCallback):
     def _on_step(self) -> bool:
         steps = self.num_timesteps
         if steps % self.every == 0:
-            log_ent_coef = getattr(self.model, "log_ent_coef", None)
-            ent_coef = (
-                float(log_ent_coef.detach().exp().item())
-                if log_ent_coef is not None
-                else float(self.model.ent_coef_tensor.item())
-            )
+            ent_coef = ent_coef_of(self.model)
             episodes = [info["r"] for info in self.model.ep_info_buffer or []]
             self.rows.append(
                 {

@@ -70,7 +70,7 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     # 2 arms x 2 checkpoints x 2 sources, levels: SAC 1, GSAC 2
     assert len(accuracy) == 2 * 2 * (1 + 2)
     preference = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "preference.csv")
-    contested = maze_diagnostics.contested_cells(tmp_path, "UMaze")
+    contested = mazes.contested_cells(tmp_path)["UMaze"]
     assert len(contested) == 4
     assert len(preference) == 2 * len(contested) * (1 + 2)
     buffer = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "buffer.csv")
