@@ -304,8 +304,11 @@ def run_one(
     A run trained to a smaller budget S (its ``trained.json`` or finished ``run.json``) whose model and
     replay buffer were saved is extended from them by ``steps - S`` steps (see :func:`extend_model`), its
     evaluation at S first copied to ``budget_<S>/``; ``run.json`` then records ``extended_from: S`` and the
-    total training time. A run trained to more than ``steps`` is refused (``ValueError``) unless its
-    evaluation at ``steps`` was kept in ``budget_<steps>/``, which is returned.
+    total training time. A run killed while training goes on from its last checkpoint, saved with the
+    replay buffer and ``progress.json`` (``run.json`` records ``resumed_from``; the random draws after the
+    checkpoint differ from those of an uninterrupted run). A run trained to more than ``steps`` is
+    refused (``ValueError``) unless its evaluation at ``steps`` was kept in ``budget_<steps>/``, which is
+    returned.
     """
     run_dir = out_dir / "runs" / maze_name / algo / f"seed_{seed}"
     status = read_json(run_dir / "run.json")
@@ -350,8 +353,31 @@ def run_one(
         train_s = float(trained["train_wall_s"])
         extended_from = trained.get("extended_from")
     else:
-        model = None
-        if isinstance(earlier_steps, int) and 0 < earlier_steps < steps:
+        model, start_steps, earlier_train_s, rows, resumed_from = None, 0, 0.0, [], None
+        progress = read_json(checkpoint_dir / "progress.json")
+        floor = earlier_steps if isinstance(earlier_steps, int) else 0
+        if progress is not None and floor < progress["steps"] < steps:
+            # killed while training: go on from its last checkpoint and the buffer saved with it
+            model = extend_model(
+                algo,
+                env_id,
+                seed,
+                progress["steps"],
+                checkpoint_dir / f"step_{progress['steps']}.zip",
+                hyperparams,
+                env_kwargs,
+                progress,
+                buffer_path=checkpoint_dir / "replay_buffer.pkl",
+            )
+            if model is not None:
+                start_steps = resumed_from = progress["steps"]
+                extended_from = progress.get("extended_from")
+                earlier_train_s, rows = float(progress["train_wall_s"]), progress["rows"]
+                print(
+                    f"  {maze_name} {algo} seed {seed}: resuming at {start_steps} -> {steps} steps",
+                    flush=True,
+                )
+        if model is None and 0 < floor < steps:
             try:
                 model = extend_model(
                     algo, env_id, seed, earlier_steps, model_path, hyperparams, env_kwargs, status
@@ -359,18 +385,28 @@ def run_one(
             except ValueError:
                 (run_dir / "running.pid").unlink(missing_ok=True)
                 raise
-        recorder = TrainingRecorder(checkpoint_dir, checkpoint_every)
+            if model is not None:
+                start_steps = extended_from = earlier_steps
+                earlier_train_s = float(earlier.get("train_wall_s") or 0.0)
+                rows = read_training_rows(run_dir / "training.csv", earlier_steps)
+                print(
+                    f"  {maze_name} {algo} seed {seed}: extending {earlier_steps} -> {steps} steps",
+                    flush=True,
+                )
         if model is None:
-            model, earlier_train_s = make_model(algo, env_id, seed, hyperparams, env_kwargs), 0.0
-        else:
-            extended_from, earlier_train_s = earlier_steps, float(earlier.get("train_wall_s") or 0.0)
-            recorder.rows = read_training_rows(run_dir / "training.csv", earlier_steps)
-            print(f"  {maze_name} {algo} seed {seed}: extending {earlier_steps} -> {steps} steps", flush=True)
+            model = make_model(algo, env_id, seed, hyperparams, env_kwargs)
+        recorder = TrainingRecorder(
+            checkpoint_dir,
+            checkpoint_every,
+            progress={"hyperparams": hyperparams, "extended_from": extended_from},
+            earlier_train_s=earlier_train_s,
+        )
+        recorder.rows = rows
         start = time.perf_counter()
         model.learn(
-            total_timesteps=steps - (extended_from or 0),
+            total_timesteps=steps - start_steps,
             callback=[ProgressPrinter(f"{maze_name} {algo} seed {seed}"), recorder],
-            reset_num_timesteps=extended_from is None,
+            reset_num_timesteps=start_steps == 0,
         )
         train_s = earlier_train_s + time.perf_counter() - start
         atomic_save(model_path, model.save)
@@ -379,7 +415,10 @@ def run_one(
         trained = {"steps": steps, "train_wall_s": round(train_s, 1)}
         if extended_from is not None:
             trained["extended_from"] = extended_from
+        if resumed_from is not None:
+            trained["resumed_from"] = resumed_from
         atomic_write_json(checkpoint_dir / "trained.json", trained)
+        (checkpoint_dir / "progress.json").unlink(missing_ok=True)
     start = time.perf_counter()
     evaluation = evaluate_per_cell(
         model, env_id, episodes_per_cell=episodes, seed=1000 + seed, env_kwargs=env_kwargs
@@ -401,6 +440,8 @@ def run_one(
     }
     if extended_from is not None:
         status["extended_from"] = extended_from
+    if trained.get("resumed_from") is not None:
+        status["resumed_from"] = trained["resumed_from"]
     atomic_write_json(run_dir / "run.json", status)
     (run_dir / "running.pid").unlink(missing_ok=True)
     return status
@@ -424,16 +465,18 @@ def extend_model(
     hyperparams: dict[str, Any],
     env_kwargs: dict[str, Any] | None,
     status: dict[str, Any] | None,
+    buffer_path: Path | None = None,
 ):
-    """The saved model of a run trained to ``trained_steps``, with its replay buffer, ready to train on
+    """The saved model of a run trained to ``trained_steps``, with its replay buffer (``buffer_path``, by
+    default ``replay_buffer.pkl`` in the model's checkpoint folder), ready to train on
     (``learn(..., reset_num_timesteps=False)``); ``None`` (train from scratch) when the model or the buffer
-    is missing or does not hold ``trained_steps`` steps. ``ValueError`` if the run's ``run.json`` records
-    other hyperparameters than ``hyperparams``.
+    is missing or does not hold ``trained_steps`` steps. ``ValueError`` if ``status`` (the run's
+    ``run.json`` or ``progress.json``) records other hyperparameters than ``hyperparams``.
 
     The random generators are seeded again from ``(seed, trained_steps)``: the saved model keeps its seed,
     not the generators' states, and the extension should not replay the first steps' random draws.
     """
-    buffer_path = model_path.with_suffix("") / "replay_buffer.pkl"
+    buffer_path = buffer_path or model_path.with_suffix("") / "replay_buffer.pkl"
     if not (model_path.is_file() and buffer_path.is_file()):
         print(
             f"  {model_path}: no saved model and replay buffer to extend, training from scratch", flush=True
@@ -520,12 +563,26 @@ def ent_coef_of(model: Any) -> float:
 
 class TrainingRecorder(BaseCallback):
     """Every ``every`` steps: the entropy coefficient and mean training return; a checkpoint every
-    ``checkpoint_every`` steps (``<checkpoint_dir>/step_<n>.zip``)."""
+    ``checkpoint_every`` steps (``<checkpoint_dir>/step_<n>.zip``), saved with the replay buffer
+    (``replay_buffer.pkl``) and ``progress.json`` (``progress`` plus the step, the training time so far
+    counting ``earlier_train_s``, and the rows), from which a killed run goes on."""
 
-    def __init__(self, checkpoint_dir: Path, checkpoint_every: int, every: int = 1000) -> None:
+    def __init__(
+        self,
+        checkpoint_dir: Path,
+        checkpoint_every: int,
+        every: int = 1000,
+        progress: dict[str, Any] | None = None,
+        earlier_train_s: float = 0.0,
+    ) -> None:
         super().__init__()
         self.checkpoint_dir, self.checkpoint_every, self.every = checkpoint_dir, checkpoint_every, every
+        self.progress, self.earlier_train_s = progress or {}, earlier_train_s
         self.rows: list[dict[str, Any]] = []
+        self.start, self.saved_at = time.perf_counter(), None
+
+    def _on_training_start(self) -> None:
+        self.start = time.perf_counter()
 
     def _on_step(self) -> bool:
         steps = self.num_timesteps
@@ -541,7 +598,20 @@ class TrainingRecorder(BaseCallback):
             )
         if self.checkpoint_every > 0 and steps % self.checkpoint_every == 0:
             atomic_save(self.checkpoint_dir / f"step_{steps}.zip", self.model.save)
+            self.saved_at = steps
         return True
+
+    def _on_rollout_end(self) -> None:
+        # a step's transition is stored after on_step, before the next update: the buffer now matches the
+        # checkpoint saved at this step (with a train_freq that does not divide checkpoint_every: no resume)
+        steps = self.num_timesteps
+        if self.saved_at == steps:
+            train_s = self.earlier_train_s + time.perf_counter() - self.start
+            atomic_save(self.checkpoint_dir / "replay_buffer.pkl", self.model.save_replay_buffer)
+            progress = {**self.progress, "steps": steps, "train_wall_s": round(train_s, 1), "rows": self.rows}
+            atomic_write_json(
+                self.checkpoint_dir / "progress.json", json.loads(json.dumps(progress, default=str))
+            )
 
     def csv_text(self) -> str:
         buffer = io.StringIO()
@@ -590,27 +660,84 @@ def contested_cells(out_dir: Path) -> dict[str, list[tuple[int, int]]]:
     return cells
 
 
-def headline_metrics(grids: list[PerCellEvaluation], contested: list[tuple[int, int]]) -> dict[str, str]:
-    """Mean over seeds and 95% bootstrap CI over seeds of: the share of episodes reaching the best goal
-    from the contested cells, the share reaching some goal (all cells), the mean return (all cells)."""
-    per_seed: dict[str, list[float]] = {"contested_best": [], "any_goal": [], "return": []}
-    for grid in grids:
-        free = np.isfinite(grid.mean_return)
-        reached = grid.goal_share["best"] + grid.goal_share["deceptive"]
-        if contested:
-            per_seed["contested_best"].append(
-                float(np.mean([grid.goal_share["best"][cell] for cell in contested]))
-            )
-        per_seed["any_goal"].append(float(np.mean(reached[free])))
-        per_seed["return"].append(float(np.mean(grid.mean_return[free])))
+def run_metrics(grid: PerCellEvaluation, contested: list[tuple[int, int]]) -> dict[str, float]:
+    """One run's share of episodes reaching the best goal from the contested cells (absent without
+    contested cells), share reaching some goal (all cells) and mean return (all cells)."""
+    free = np.isfinite(grid.mean_return)
+    reached = grid.goal_share["best"] + grid.goal_share["deceptive"]
     metrics = {}
-    for name, values in per_seed.items():
+    if contested:
+        metrics["contested_best"] = float(np.mean([grid.goal_share["best"][cell] for cell in contested]))
+    metrics["any_goal"] = float(np.mean(reached[free]))
+    metrics["return"] = float(np.mean(grid.mean_return[free]))
+    return metrics
+
+
+def mean_ci_text(per_run: dict[str, list[float]]) -> dict[str, str]:
+    """``"mean [low, high]"`` (95% bootstrap CI over runs) of each metric's per-run values."""
+    metrics = {}
+    for name, values in per_run.items():
         if values:
             mean, low, high = bootstrap_mean_ci(np.array(values))
             metrics[name] = f"{mean:.3f} [{low:.3f}, {high:.3f}]"
         else:
             metrics[name] = ""
     return metrics
+
+
+def headline_metrics(grids: list[PerCellEvaluation], contested: list[tuple[int, int]]) -> dict[str, str]:
+    """Mean over seeds and 95% bootstrap CI over seeds of: the share of episodes reaching the best goal
+    from the contested cells, the share reaching some goal (all cells), the mean return (all cells)."""
+    per_seed: dict[str, list[float]] = {"contested_best": [], "any_goal": [], "return": []}
+    for grid in grids:
+        for name, value in run_metrics(grid, contested).items():
+            per_seed[name].append(value)
+    return mean_ci_text(per_seed)
+
+
+def pooled_rows(
+    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]], contested: dict[str, list]
+) -> list[dict[str, Any]]:
+    """Per arm, the headline metrics over every run of both mazes (each run weighs the same; bootstrap
+    over runs): the average "over the seeds and both mazes" of the study's criterion."""
+    rows = []
+    for algo in ALGOS:
+        per_run: dict[str, list[float]] = {"contested_best": [], "any_goal": [], "return": []}
+        mazes_seeds = []
+        for maze_name in MAZES:
+            for seed, grid in runs.get((maze_name, algo), []):
+                for name, value in run_metrics(grid, contested.get(maze_name, [])).items():
+                    per_run[name].append(value)
+                mazes_seeds.append(f"{maze_name[0]}{seed}")
+        if {maze_name for maze_name in MAZES if (maze_name, algo) in runs} == set(MAZES):
+            rows.append({"algo": algo, "runs": " ".join(mazes_seeds), **mean_ci_text(per_run)})
+    return rows
+
+
+def summary_markdown(
+    summary_rows: list[dict[str, Any]], pooled: list[dict[str, Any]], command: str, steps: int | None
+) -> str:
+    """The summary as Markdown tables (per maze and arm, then per arm over both mazes), for the docs."""
+    header = (
+        "| {first} | arm | {runs} | best goal from the contested cells | some goal (all cells) "
+        "| mean 100-step return |\n|---|---|---|---|---|---|\n"
+    )
+    lines = [f"<!-- {command} -->\n", f"Per maze, {steps or 'any number of'} steps:\n\n"]
+    lines.append(header.format(first="maze", runs="seeds"))
+    for row in summary_rows:
+        lines.append(
+            f"| {row['maze']} | {ALGO_NAMES[row['algo']]} | {row['seeds']} | {row['contested_best']} "
+            f"| {row['any_goal']} | {row['return']} |\n"
+        )
+    if pooled:
+        lines.append("\nBoth mazes together (each run weighs the same; U = UMaze, S = SMaze seeds):\n\n")
+        lines.append(header.format(first="mazes", runs="runs"))
+        for row in pooled:
+            lines.append(
+                f"| both | {ALGO_NAMES[row['algo']]} | {row['runs']} | {row['contested_best']} "
+                f"| {row['any_goal']} | {row['return']} |\n"
+            )
+    return "".join(lines)
 
 
 def summarize(out_dir: Path, steps: int | None, command: str, tag: str = "") -> list[dict[str, Any]]:
@@ -629,7 +756,9 @@ def summarize(out_dir: Path, steps: int | None, command: str, tag: str = "") -> 
         ["maze", "algo", "seed", "row", "col", "mean_return", "best_share", "deceptive_share"]
     )
     summary_rows = []
-    for (maze_name, algo), seeds in sorted(runs.items()):
+    for (maze_name, algo), seeds in sorted(
+        runs.items(), key=lambda item: (item[0][0], ALGOS.index(item[0][1]))
+    ):
         for seed, grid in seeds:
             for row, col in zip(*np.nonzero(np.isfinite(grid.mean_return)), strict=True):
                 cell_writer.writerow(
@@ -677,6 +806,10 @@ def summarize(out_dir: Path, steps: int | None, command: str, tag: str = "") -> 
         writer.writeheader()
         writer.writerows(summary_rows)
         atomic_write_text(out_dir / f"summary{tag}.csv", summary.getvalue())
+        atomic_write_text(
+            out_dir / f"summary{tag}.md",
+            summary_markdown(summary_rows, pooled_rows(runs, contested), command, steps),
+        )
 
     for maze_name in MAZES:
         arms = [(algo, runs[(maze_name, algo)]) for algo in ALGOS if (maze_name, algo) in runs]

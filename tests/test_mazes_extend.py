@@ -68,10 +68,25 @@ def test_a_larger_budget_extends_the_run_and_keeps_the_smaller_budgets_evaluatio
         mazes.main(arguments + ["--summary-only", "--steps", steps])
         summary = read_csv(tmp_path / "summary.csv")
         assert [(row["algo"], row["seeds"]) for row in summary] == [("gsac_mass", "0")], steps
+        table = (tmp_path / "summary.md").read_text().splitlines()
+        row = summary[0]
+        metrics = f"{row['contested_best']} | {row['any_goal']} | {row['return']}"
+        expected = f"| UMaze | GSAC (D=1, mass) | 0 | {metrics} |"
+        assert expected in table and f"Per maze, {steps} steps:" in table
+        assert not any(line.startswith("| both") for line in table)  # one maze only: no pooled row
     # --steps 360: one row per cell of the extended run's grid, not also of its budget_240 copy
     grid = mazes.PerCellEvaluation.load(str(run_dir / "grid.npz"))
     assert len(read_csv(tmp_path / "per_cell.csv")) == np.isfinite(grid.mean_return).sum()
     assert mazes.finished_runs(tmp_path, None)[("UMaze", "gsac_mass")][0][0] == 0
+    # pooled over both mazes: each run weighs the same, each maze with its own contested cells
+    runs = {("UMaze", "gsac_mass"): [(0, grid)], ("SMaze", "gsac_mass"): [(3, grid), (4, grid)]}
+    best = grid.goal_share["best"]
+    free_cells = list(zip(*np.nonzero(np.isfinite(grid.mean_return)), strict=True))
+    contested = {"UMaze": free_cells[:1], "SMaze": free_cells[1:3]}
+    [pooled] = mazes.pooled_rows(runs, contested)
+    expected = np.mean([best[free_cells[0]], *[np.mean([best[c] for c in free_cells[1:3]])] * 2])
+    assert pooled["algo"] == "gsac_mass" and pooled["runs"] == "S3 S4 U0"
+    assert pooled["contested_best"].startswith(f"{expected:.3f} [")
 
     # resumed at either budget, nothing is trained or evaluated again; a smaller budget is refused
     stamps = {path: path.stat().st_mtime_ns for path in (run_dir / "grid.npz", model_dir / "step_360.zip")}
@@ -81,4 +96,46 @@ def test_a_larger_budget_extends_the_run_and_keeps_the_smaller_budgets_evaluatio
     assert all(path.stat().st_mtime_ns == stamp for path, stamp in stamps.items())
     with pytest.raises(ValueError, match="never shortened"):
         mazes.main(arguments + ["--steps", "120"])
+    assert not (run_dir / "running.pid").exists()
+
+
+def test_a_run_killed_while_training_goes_on_from_its_last_checkpoint(tmp_path, monkeypatch):
+    arguments = ["--seeds", "0", "--episodes-per-cell", "1", "--out", str(tmp_path), "--mazes", "UMaze"]
+    arguments += ["--algos", "sac", "--goal-payment", "every_step", "--checkpoint-every", "120"]
+    arguments += ["--steps", "240"]
+    run_dir = tmp_path / "runs" / "UMaze" / "sac" / "seed_0"
+    model_dir = tmp_path / "models" / "UMaze" / "sac" / "seed_0"
+
+    class Killed(Exception):
+        pass
+
+    class KilledAt180(mazes.ProgressPrinter):
+        def _on_step(self) -> bool:
+            if self.num_timesteps == 180:
+                raise Killed
+            return True
+
+    monkeypatch.setattr(mazes, "ProgressPrinter", KilledAt180)
+    with pytest.raises(Killed):
+        mazes.main(arguments)
+    monkeypatch.undo()
+    progress = json.loads((model_dir / "progress.json").read_text())
+    assert progress["steps"] == 120 and progress["train_wall_s"] > 0
+    assert not (run_dir / "run.json").exists() and not (model_dir / "trained.json").exists()
+    buffer_120 = load_from_pkl(model_dir / "replay_buffer.pkl")
+    assert buffer_120.pos == 120
+
+    mazes.main(arguments)
+    status = json.loads((run_dir / "run.json").read_text())
+    assert status["steps"] == 240 and status["resumed_from"] == 120 and "extended_from" not in status
+    assert status["train_wall_s"] >= progress["train_wall_s"]
+    assert not (model_dir / "progress.json").exists()
+    model = mazes.arm_class("sac").load(tmp_path / "models" / "UMaze" / "sac" / "seed_0.zip")
+    assert model.num_timesteps == 240
+    buffer = load_from_pkl(model_dir / "replay_buffer.pkl")
+    assert buffer.pos == 240
+    for name in ("observations", "next_observations", "actions", "rewards"):
+        assert np.array_equal(getattr(buffer, name)[:120], getattr(buffer_120, name)[:120]), name
+    # the transitions the killed process made after its checkpoint are not in the buffer twice
+    assert not np.array_equal(buffer.observations[120:180], buffer_120.observations[120:180])
     assert not (run_dir / "running.pid").exists()
