@@ -408,6 +408,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--mazes", nargs="+", default=list(MAZES), choices=list(MAZES))
     parser.add_argument("--arms", nargs="+", default=None, help="default: every arm found")
     parser.add_argument("--seeds", type=int, nargs="+", default=None)
+    parser.add_argument(
+        "--timesteps", type=int, nargs="+", default=None, help="checkpoints to diagnose (default: all)"
+    )
     parser.add_argument("--rollouts", type=int, default=4, help="rollouts per start cell")
     parser.add_argument("--buffer-states", type=int, default=32)
     parser.add_argument(
@@ -436,12 +439,16 @@ def main(argv: list[str] | None = None) -> None:
             from stable_baselines3.common.save_util import load_from_pkl
 
             replay = load_from_pkl(buffer_path)
+            held = replay.buffer_size if replay.full else replay.pos
             for timestep, path in checkpoints(model_dir):
                 key = (maze_name, arm, str(seed), str(timestep))
-                if key in done:
+                if key in done or (args.timesteps and timestep not in args.timesteps):
+                    continue
+                if timestep > held:
+                    # a run still training (its buffer is saved with each checkpoint, just after it)
                     continue
                 model = arm_class(arm).load(path, device="cpu")
-                stored = min(timestep, replay.pos if not replay.full else replay.buffer_size)
+                stored = timestep
                 observations = replay.observations[:stored, 0]
                 outcome = episode_goals(replay.rewards[:stored, 0], replay.dones[:stored, 0], 1.0)
                 label = {"maze": maze_name, "arm": arm, "seed": seed, "timestep": timestep}

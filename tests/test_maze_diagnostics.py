@@ -1,5 +1,6 @@
 """The maze diagnostic: Monte Carlo values, accuracy statistics, buffer outcomes, a tiny end-to-end run."""
 
+import shutil
 import sys
 from pathlib import Path
 
@@ -65,6 +66,13 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     settings = mazes.checked_hyperparams("sb3_delayed/UMaze-v0", mazes.REPO_ROOT / "zoo_hyperparams")
     assert settings["sac_g995"]["gamma"] == 0.995 and "delay" not in settings["sac_g995"]
     small = ["--out", str(tmp_path), "--horizon", "20", "--rollouts", "1", "--buffer-states", "2"]
+    # a checkpoint beyond the saved buffer (a run still training) is left for later
+    gsac_dir = tmp_path / "models" / "UMaze" / "gsac" / "seed_0"
+    shutil.copy(gsac_dir / "step_240.zip", gsac_dir / "step_360.zip")
+    maze_diagnostics.main(small + ["--timesteps", "240", "360"])
+    accuracy = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "critic_accuracy.csv")
+    assert {row["timestep"] for row in accuracy} == {"240"} and len(accuracy) == 2 * (1 + 2)
+    (gsac_dir / "step_360.zip").unlink()
     maze_diagnostics.main(small)
     accuracy = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "critic_accuracy.csv")
     # 2 arms x 2 checkpoints x 2 sources, levels: SAC 1, GSAC 2
