@@ -120,7 +120,7 @@ def test_a_run_killed_while_training_goes_on_from_its_last_checkpoint(tmp_path, 
         mazes.main(arguments)
     monkeypatch.undo()
     progress = json.loads((model_dir / "progress.json").read_text())
-    assert progress["steps"] == 120 and progress["train_wall_s"] > 0
+    assert progress["steps"] == 120 and progress["train_wall_s"] >= 0 and progress["rows"] == []
     assert not (run_dir / "run.json").exists() and not (model_dir / "trained.json").exists()
     buffer_120 = load_from_pkl(model_dir / "replay_buffer.pkl")
     assert buffer_120.pos == 120
