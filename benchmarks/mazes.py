@@ -609,9 +609,7 @@ class TrainingRecorder(BaseCallback):
             train_s = self.earlier_train_s + time.perf_counter() - self.start
             atomic_save(self.checkpoint_dir / "replay_buffer.pkl", self.model.save_replay_buffer)
             progress = {**self.progress, "steps": steps, "train_wall_s": round(train_s, 1), "rows": self.rows}
-            atomic_write_json(
-                self.checkpoint_dir / "progress.json", json.loads(json.dumps(progress, default=str))
-            )
+            atomic_write_json(self.checkpoint_dir / "progress.json", progress)
 
     def csv_text(self) -> str:
         buffer = io.StringIO()
@@ -685,14 +683,19 @@ def mean_ci_text(per_run: dict[str, list[float]]) -> dict[str, str]:
     return metrics
 
 
+def metrics_over_runs(runs: list[tuple[PerCellEvaluation, list[tuple[int, int]]]]) -> dict[str, str]:
+    """``"mean [low, high]"`` over runs of :func:`run_metrics`, each run with its maze's contested cells."""
+    per_run: dict[str, list[float]] = {"contested_best": [], "any_goal": [], "return": []}
+    for grid, contested in runs:
+        for name, value in run_metrics(grid, contested).items():
+            per_run[name].append(value)
+    return mean_ci_text(per_run)
+
+
 def headline_metrics(grids: list[PerCellEvaluation], contested: list[tuple[int, int]]) -> dict[str, str]:
     """Mean over seeds and 95% bootstrap CI over seeds of: the share of episodes reaching the best goal
     from the contested cells, the share reaching some goal (all cells), the mean return (all cells)."""
-    per_seed: dict[str, list[float]] = {"contested_best": [], "any_goal": [], "return": []}
-    for grid in grids:
-        for name, value in run_metrics(grid, contested).items():
-            per_seed[name].append(value)
-    return mean_ci_text(per_seed)
+    return metrics_over_runs([(grid, contested) for grid in grids])
 
 
 def pooled_rows(
@@ -702,15 +705,15 @@ def pooled_rows(
     over runs): the average "over the seeds and both mazes" of the study's criterion."""
     rows = []
     for algo in ALGOS:
-        per_run: dict[str, list[float]] = {"contested_best": [], "any_goal": [], "return": []}
-        mazes_seeds = []
-        for maze_name in MAZES:
-            for seed, grid in runs.get((maze_name, algo), []):
-                for name, value in run_metrics(grid, contested.get(maze_name, [])).items():
-                    per_run[name].append(value)
-                mazes_seeds.append(f"{maze_name[0]}{seed}")
-        if {maze_name for maze_name in MAZES if (maze_name, algo) in runs} == set(MAZES):
-            rows.append({"algo": algo, "runs": " ".join(mazes_seeds), **mean_ci_text(per_run)})
+        if not all((maze_name, algo) in runs for maze_name in MAZES):
+            continue
+        labelled = [
+            (f"{maze_name[0]}{seed}", grid, contested.get(maze_name, []))
+            for maze_name in MAZES
+            for seed, grid in runs[(maze_name, algo)]
+        ]
+        metrics = metrics_over_runs([(grid, cells) for _, grid, cells in labelled])
+        rows.append({"algo": algo, "runs": " ".join(label for label, _, _ in labelled), **metrics})
     return rows
 
 
