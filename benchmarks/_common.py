@@ -31,12 +31,15 @@ ARMS: dict[str, tuple[str, int | None]] = {
     "gsac_d2": ("gsac", 2),
     "gsac_d1_mass": ("gsac", 1),
     "gsac_d2_mass": ("gsac", 2),
+    "gsac_d1_bf16": ("gsac", 1),
 }
 #: GSAC arguments an arm sets on top of the shared hyperparameters (the ``_mass`` arms: the actor's
-#: entropy weighed per unit of criterion mass, see ``GSAC(entropy_scale=...)``).
+#: entropy weighed per unit of criterion mass, see ``GSAC(entropy_scale=...)``; ``_bf16``: the update's
+#: matrix products from bfloat16-rounded inputs, ``GSAC(matmul_precision="bf16")``).
 ARM_OPTIONS: dict[str, dict[str, object]] = {
     "gsac_d1_mass": {"entropy_scale": "mass"},
     "gsac_d2_mass": {"entropy_scale": "mass"},
+    "gsac_d1_bf16": {"matmul_precision": "bf16"},
 }
 
 DEFAULT_ENVS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
@@ -97,8 +100,9 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
 
 def format_row(row: dict[str, Any]) -> str:
     """``key=value, ...`` with floats to 3 significant digits (a progress line per result row)."""
-    return ", ".join(f"{key}={value:.3g}" if isinstance(value, float) else f"{key}={value}"
-                     for key, value in row.items())
+    return ", ".join(
+        f"{key}={value:.3g}" if isinstance(value, float) else f"{key}={value}" for key, value in row.items()
+    )
 
 
 def write_commented_csv(path: str | os.PathLike, rows: list[dict[str, Any]], columns, command: str) -> None:

@@ -42,7 +42,7 @@ from stable_baselines3 import SAC  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from sb3_delayed import GSAC  # noqa: E402
-from sb3_delayed.gsac.fast import denormals_flushed  # noqa: E402
+from sb3_delayed.gsac.fast import denormals_flushed, matmul_precision  # noqa: E402
 
 # one XLA CPU thread (must be set before jax is imported, which happens only for the SBX arm, so
 # that the other arms' processes do not carry JAX's memory)
@@ -51,27 +51,37 @@ HAVE_SBX = all(importlib.util.find_spec(module) is not None for module in ("jax"
 
 # name -> GSAC arguments (None: SB3's SAC). GSAC's Adam runs fused and its train() flushes denormals by
 # default; "SAC fused" gives stock SAC the same optimizer option and "SAC fused FTZ" both, to show how
-# much of a ratio these generic options explain (the targets are against stock SAC).
+# much of a ratio these generic options explain (the targets are against stock SAC). "bf16": float32
+# matrix products of bfloat16-rounded inputs inside train() (GSAC's matmul_precision="bf16"), given to
+# SAC as well ("SAC fused FTZ bf16") for the same reason.
 ALGORITHMS: dict[str, dict | None] = {
     "SAC": None,
     "SAC fused": None,
     "SAC fused FTZ": None,
+    "SAC fused FTZ bf16": None,
     "SBX SAC": None,
     "GSAC d0": dict(delay=0),
     "GSAC d1 separate": dict(delay=1, critic_layout="separate"),
     "GSAC d1 shared": dict(delay=1, critic_layout="shared"),
     "GSAC d2 separate": dict(delay=2, critic_layout="separate"),
     "GSAC d2 shared": dict(delay=2, critic_layout="shared"),
+    "GSAC d0 bf16": dict(delay=0, matmul_precision="bf16"),
+    "GSAC d1 separate bf16": dict(delay=1, critic_layout="separate", matmul_precision="bf16"),
+    "GSAC d1 shared bf16": dict(delay=1, critic_layout="shared", matmul_precision="bf16"),
 }
 TARGETS = {"GSAC d0": 1.5, "GSAC d1 shared": 1.3, "GSAC d1 separate": 1.0}
+TARGETS.update({f"{name} bf16": target for name, target in TARGETS.items()})
 REFERENCE_ARM = "GSAC d0 reference"
 
 
 class FlushingSAC(SAC):
-    """SB3's SAC whose ``train`` flushes denormal floats, as GSAC's does by default (a reference arm)."""
+    """SB3's SAC whose ``train`` flushes denormal floats, as GSAC's does by default, and runs its matrix
+    products at ``matmul_precision`` (None: torch's setting) as GSAC's option does (reference arms)."""
+
+    matmul_precision: str | None = None
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        with denormals_flushed():
+        with denormals_flushed(), matmul_precision(self.matmul_precision):
             super().train(gradient_steps, batch_size)
 
 
@@ -94,7 +104,11 @@ def make_model(name: str, env_id: str, learning_starts: int, buffer_size: int, s
     if options is None:
         if name.startswith("SAC fused"):
             common["policy_kwargs"] = {**common["policy_kwargs"], "optimizer_kwargs": {"fused": True}}
-        return (FlushingSAC if name == "SAC fused FTZ" else SAC)("MlpPolicy", env_id, **common)
+        if not name.startswith("SAC fused FTZ"):
+            return SAC("MlpPolicy", env_id, **common)
+        model = FlushingSAC("MlpPolicy", env_id, **common)
+        model.matmul_precision = "bf16" if name.endswith("bf16") else None
+        return model
     return GSAC("MlpPolicy", env_id, **options, **common)
 
 
@@ -103,8 +117,14 @@ def memory_child(name: str, env_id: str, buffer_size: int, learning_starts: int)
     th.set_num_threads(1)
     model = make_model(name, env_id, learning_starts, buffer_size)
     buffer = model.replay_buffer
-    for array in (buffer.observations, buffer.next_observations, buffer.actions, buffer.rewards, buffer.dones,
-                  buffer.timeouts):
+    for array in (
+        buffer.observations,
+        buffer.next_observations,
+        buffer.actions,
+        buffer.rewards,
+        buffer.dones,
+        buffer.timeouts,
+    ):
         array.fill(0)  # makes every page resident, as a full buffer would be
     model.learn(learning_starts + 200)
     # VmHWM: peak RSS of this process image (ru_maxrss would carry the forking parent's peak over exec)
@@ -118,8 +138,20 @@ def measure_memory(
 ) -> dict[str, float]:
     peaks = {}
     for name in names:
-        command = [sys.executable, __file__, "--memory-child", name, "--envs", env_id, "--cpu", str(cpu),
-                   "--buffer-size", str(buffer_size), "--learning-starts", str(learning_starts)]
+        command = [
+            sys.executable,
+            __file__,
+            "--memory-child",
+            name,
+            "--envs",
+            env_id,
+            "--cpu",
+            str(cpu),
+            "--buffer-size",
+            str(buffer_size),
+            "--learning-starts",
+            str(learning_starts),
+        ]
         output = subprocess.run(command, check=True, capture_output=True, text=True).stdout
         peaks[name] = json.loads(output.strip().splitlines()[-1])["peak_rss_mib"]
     return peaks
@@ -133,14 +165,27 @@ def main() -> None:
     parser.add_argument("--learning-starts", type=int, default=300)
     parser.add_argument("--buffer-size", type=int, default=1_000_000)
     parser.add_argument("--out", default="results/throughput")
-    parser.add_argument("--note", default="the machine was shared with other jobs",
-                        help="what else ran on the machine, written to COMMAND.txt")
-    parser.add_argument("--algorithms", nargs="+", default=None, choices=[*ALGORITHMS, REFERENCE_ARM],
-                        help="arms to run (default: all of ALGORITHMS, SBX SAC if installed)")
-    parser.add_argument("--reference", action="store_true",
-                        help=f"add {REFERENCE_ARM!r} (GSAC delay 0, fast_update=False)")
-    parser.add_argument("--cpu", type=int, default=0,
-                        help="run on this CPU core only (every arm and memory child alike); -1: no pinning")
+    parser.add_argument(
+        "--note",
+        default="the machine was shared with other jobs",
+        help="what else ran on the machine, written to COMMAND.txt",
+    )
+    parser.add_argument(
+        "--algorithms",
+        nargs="+",
+        default=None,
+        choices=[*ALGORITHMS, REFERENCE_ARM],
+        help="arms to run (default: all of ALGORITHMS, SBX SAC if installed)",
+    )
+    parser.add_argument(
+        "--reference", action="store_true", help=f"add {REFERENCE_ARM!r} (GSAC delay 0, fast_update=False)"
+    )
+    parser.add_argument(
+        "--cpu",
+        type=int,
+        default=0,
+        help="run on this CPU core only (every arm and memory child alike); -1: no pinning",
+    )
     parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory processes")
     parser.add_argument("--memory-child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -171,8 +216,15 @@ def main() -> None:
                 wall, cpu = time.perf_counter(), time.process_time()
                 models[name].learn(args.steps, reset_num_timesteps=False)
                 wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-                rows.append({"env": env_id, "round": round_index, "algorithm": name,
-                             "steps_per_s": args.steps / wall, "cpu_steps_per_s": args.steps / cpu})
+                rows.append(
+                    {
+                        "env": env_id,
+                        "round": round_index,
+                        "algorithm": name,
+                        "steps_per_s": args.steps / wall,
+                        "cpu_steps_per_s": args.steps / cpu,
+                    }
+                )
         del models
         if args.no_memory:
             continue
@@ -192,8 +244,10 @@ def main() -> None:
         command = " ".join(arg if " " not in arg else repr(arg) for arg in sys.argv)
         file.write(f"python {command}\n")
         pinned = f"pinned to CPU {args.cpu}" if args.cpu >= 0 else "not pinned"
-        file.write(f"torch threads: {th.get_num_threads()}; CPU count: {os.cpu_count()}, {pinned}; "
-                   f"XLA_FLAGS={os.environ.get('XLA_FLAGS')!r}; {args.note}\n")
+        file.write(
+            f"torch threads: {th.get_num_threads()}; CPU count: {os.cpu_count()}, {pinned}; "
+            f"XLA_FLAGS={os.environ.get('XLA_FLAGS')!r}; {args.note}\n"
+        )
 
     def ratio(env_id: str, name: str, key: str, base: str) -> float:
         per_round = []
@@ -204,8 +258,10 @@ def main() -> None:
 
     with_sbx = "SBX SAC" in names
     summary = []
-    header = (f"{'env':<12} {'algorithm':<18} {'steps/s':>8} {'x SAC (wall)':>12} {'x SAC (cpu)':>11} "
-              f"{'x SBX':>6} {'target':>6} {'peak MiB':>9} {'x SAC':>6}")
+    header = (
+        f"{'env':<12} {'algorithm':<18} {'steps/s':>8} {'x SAC (wall)':>12} {'x SAC (cpu)':>11} "
+        f"{'x SBX':>6} {'target':>6} {'peak MiB':>9} {'x SAC':>6}"
+    )
     print(header)
     for env_id in args.envs:
         peaks = {r["algorithm"]: r["peak_rss_mib"] for r in memory_rows if r["env"] == env_id}
@@ -213,16 +269,23 @@ def main() -> None:
             speeds = [r["steps_per_s"] for r in rows if r["env"] == env_id and r["algorithm"] == name]
             speed = float(np.median(speeds))
             peak = peaks.get(name, float("nan"))
-            entry = {"env": env_id, "algorithm": name, "steps_per_s": speed,
-                     "ratio_wall": ratio(env_id, name, "steps_per_s", "SAC"),
-                     "ratio_cpu": ratio(env_id, name, "cpu_steps_per_s", "SAC"),
-                     "ratio_sbx_wall": ratio(env_id, name, "steps_per_s", "SBX SAC") if with_sbx else np.nan,
-                     "peak_rss_mib": peak, "memory_ratio": peak / peaks.get("SAC", float("nan"))}
+            entry = {
+                "env": env_id,
+                "algorithm": name,
+                "steps_per_s": speed,
+                "ratio_wall": ratio(env_id, name, "steps_per_s", "SAC"),
+                "ratio_cpu": ratio(env_id, name, "cpu_steps_per_s", "SAC"),
+                "ratio_sbx_wall": ratio(env_id, name, "steps_per_s", "SBX SAC") if with_sbx else np.nan,
+                "peak_rss_mib": peak,
+                "memory_ratio": peak / peaks.get("SAC", float("nan")),
+            }
             summary.append(entry)
             target = f"{TARGETS[name]:.2f}" if name in TARGETS else ""
-            print(f"{env_id:<12} {name:<18} {speed:8.1f} {entry['ratio_wall']:12.3f} "
-                  f"{entry['ratio_cpu']:11.3f} {entry['ratio_sbx_wall']:6.3f} {target:>6} {peak:9.0f} "
-                  f"{entry['memory_ratio']:6.3f}")
+            print(
+                f"{env_id:<12} {name:<18} {speed:8.1f} {entry['ratio_wall']:12.3f} "
+                f"{entry['ratio_cpu']:11.3f} {entry['ratio_sbx_wall']:6.3f} {target:>6} {peak:9.0f} "
+                f"{entry['memory_ratio']:6.3f}"
+            )
     with open(os.path.join(args.out, "summary.csv"), "w", newline="") as file:
         writer = csv.DictWriter(file, fieldnames=list(summary[0]))
         writer.writeheader()

@@ -149,6 +149,9 @@ def test_job_validation_names_the_bad_argument(tmp_path: Path):
         runner.Job("Pendulum-v1", "sac", 0, 1100, "", "", eval_freq=200, checkpoint_freq=200).validate()
 
 
+DELAYS = {"gsac_d1": 1, "gsac_d2": 2, "gsac_d1_mass": 1, "gsac_d2_mass": 2, "gsac_d1_bf16": 1}
+
+
 def test_shipped_settings_differ_only_by_the_delay():
     for conf in ("paper", "default"):
         folder = runner.default_hyperparams_dir(conf)
@@ -156,11 +159,12 @@ def test_shipped_settings_differ_only_by_the_delay():
             base = dict(env_id=env_id, seed=0, n_timesteps=5000, results_dir="", hyperparams_dir=str(folder))
             algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm="sac", **base))
             assert (algo, overrides, differences) == ("sac", {}, {})
-            for arm, delay in (("gsac_d1", 1), ("gsac_d2", 2), ("gsac_d1_mass", 1), ("gsac_d2_mass", 2)):
+            for arm, delay in DELAYS.items():
                 algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm=arm, **base))
                 assert algo == "gsac" and differences == {}, (conf, env_id, differences)
                 assert overrides["delay"] == delay
                 assert overrides.get("entropy_scale", "step") == ("mass" if arm.endswith("_mass") else "step")
+                assert overrides.get("matmul_precision") == ("bf16" if arm.endswith("_bf16") else None)
                 assert len(overrides.get("gammas", [0.99] * (delay + 1))) == delay + 1
 
 

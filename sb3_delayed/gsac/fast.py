@@ -6,6 +6,8 @@
   (same operations in the same order, same random draws) without building distribution objects.
 - ``ForeachPolyak``: SB3's ``polyak_update`` over all parameters in two ``_foreach`` kernels.
 - ``denormals_flushed``: a context that flushes denormal floats to zero and restores the caller's setting.
+- ``matmul_precision``: a context that runs float32 matrix products at a chosen internal precision (e.g.
+  bfloat16 inputs with float32 accumulation on CPUs with bf16 units) and restores the caller's setting.
 """
 
 from __future__ import annotations
@@ -154,3 +156,54 @@ def denormals_flushed(enabled: bool = True) -> Iterator[None]:
     finally:
         if switch:
             th.set_flush_denormal(False)
+
+
+#: Internal precisions of float32 matrix products (``torch.backends.*.matmul.fp32_precision``): "ieee" is
+#: full float32; "bf16" rounds the inputs to bfloat16 and accumulates in float32 (CPU, oneDNN); "tf32" uses
+#: TensorFloat-32 (CUDA, NVIDIA Ampere and later).
+MATMUL_PRECISIONS: dict[str, tuple[str, ...]] = {"cpu": ("ieee", "bf16"), "cuda": ("ieee", "tf32")}
+
+
+def check_matmul_precision(precision: str | None, device: th.device | str) -> str | None:
+    """``precision`` if the device's matrix products support it (None: leave torch's setting alone).
+
+    :raises ValueError: for an unknown precision, one the device type does not offer, or "bf16" on a
+        CPU without bfloat16 instructions (AVX512-BF16 or AMX), where oneDNN would emulate it slowly
+    """
+    if precision is None:
+        return None
+    device_type = th.device(device).type
+    offered = MATMUL_PRECISIONS.get(device_type, ())
+    if precision not in offered:
+        raise ValueError(
+            f"matmul_precision must be None or one of {offered} on {device_type}, got {precision!r}"
+        )
+    if precision == "bf16" and not cpu_supports_bf16():
+        message = "matmul_precision='bf16' needs a CPU with bfloat16 instructions (AVX512-BF16 or AMX)"
+        raise ValueError(message)
+    return precision
+
+
+def cpu_supports_bf16() -> bool:
+    """Whether this CPU has the bfloat16 instructions that oneDNN's bf16 matrix products need."""
+    return bool(th.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
+def _matmul_backend(device: th.device) -> object:
+    return th.backends.cuda.matmul if device.type == "cuda" else th.backends.mkldnn.matmul
+
+
+@contextmanager
+def matmul_precision(precision: str | None, device: th.device | str = "cpu") -> Iterator[None]:
+    """Run float32 matrix products of ``device`` at ``precision`` inside the block (see
+    ``MATMUL_PRECISIONS``); the caller's setting is restored. Does nothing when ``precision`` is None."""
+    if precision is None:
+        yield
+        return
+    backend = _matmul_backend(th.device(device))
+    previous = backend.fp32_precision  # type: ignore[attr-defined]
+    backend.fp32_precision = precision  # type: ignore[attr-defined]
+    try:
+        yield
+    finally:
+        backend.fp32_precision = previous  # type: ignore[attr-defined]

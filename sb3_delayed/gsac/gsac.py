@@ -22,7 +22,14 @@ from stable_baselines3.common.utils import polyak_update
 from sb3_delayed.discount import DelayedDiscount, check_gammas, check_weights
 from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer
 from sb3_delayed.gsac.critics import CRITIC_LAYOUTS, VectorizedCritic
-from sb3_delayed.gsac.fast import ForeachPolyak, TensorReplaySampler, denormals_flushed, squashed_gaussian
+from sb3_delayed.gsac.fast import (
+    ForeachPolyak,
+    TensorReplaySampler,
+    check_matmul_precision,
+    denormals_flushed,
+    matmul_precision,
+    squashed_gaussian,
+)
 from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
 
 SelfGSAC = TypeVar("SelfGSAC", bound="GSAC")
@@ -107,6 +114,12 @@ class GSAC(SAC):
         moments of units whose gradient is exactly zero (dead ReLUs) decay through the denormal range, where
         every CPU operation on them is many times slower: without this an update slows down by a sixth
         within a few thousand steps. Values above that range are unchanged.
+    :param matmul_precision: Internal precision of the float32 matrix products of ``train`` (forward and
+        backward passes; the caller's setting is restored after every call): None (default) leaves torch's
+        setting as it is (full float32 unless changed); ``"ieee"`` full float32; ``"bf16"`` (CPU with
+        AVX512-BF16 or AMX) products of bfloat16-rounded inputs accumulated in float32, several times faster
+        and about 3 significant digits per product; ``"tf32"`` (CUDA) TensorFloat-32. Weights, optimizer
+        states and every other operation stay float32.
     :param n_steps: Window length of the exact delayed n-step targets (``DelayedNStepReplayBuffer``);
         not supported with dict observations.
 
@@ -136,6 +149,7 @@ class GSAC(SAC):
         fast_update: bool = True,
         compile_update: bool = False,
         flush_denormals: bool = True,
+        matmul_precision: str | None = None,
         learning_rate: float | Schedule = 3e-4,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
@@ -224,6 +238,7 @@ class GSAC(SAC):
                 message = f"GSAC needs a Box action space (env), got {action_space}"
                 raise UnsupportedSpaceError(message) from error
             raise
+        self.matmul_precision = check_matmul_precision(matmul_precision, self.device)
         if _init_setup_model:
             self._setup_model()
 
@@ -348,7 +363,8 @@ class GSAC(SAC):
             )
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        with denormals_flushed(getattr(self, "flush_denormals", True)):
+        flush, precision = getattr(self, "flush_denormals", True), getattr(self, "matmul_precision", None)
+        with denormals_flushed(flush), matmul_precision(precision, self.device):
             if self._fast_step_applies():
                 self._train_fast(gradient_steps, batch_size)
             else:
