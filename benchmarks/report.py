@@ -202,9 +202,15 @@ def stratified_bootstrap_ci(
 
 
 def aggregate_rows(
-    histories: Histories, budgets: list[int], norm: dict[str, tuple[float, float]], reps: int, seed: int = 0
+    histories: Histories,
+    budgets: list[int],
+    norm: dict[str, tuple[float, float]],
+    reps: int,
+    seed: int = 0,
+    baseline: str = BASELINE,
 ) -> list[dict]:
-    """rliable IQM per arm and probability of improvement of each GSAC arm over SAC, at each budget."""
+    """rliable IQM per arm and probability of improvement of each other arm over ``baseline`` (SAC by
+    default), at each budget."""
     from rliable import metrics
 
     rows = []
@@ -232,18 +238,18 @@ def aggregate_rows(
                      n_seeds=matrix.shape[0], n_envs=len(envs), value=value, ci_low=low, ci_high=high)
             )  # fmt: skip
         for arm in arms:
-            if arm == BASELINE:
+            if arm == baseline:
                 continue
-            envs = envs_with([arm, BASELINE])
+            envs = envs_with([arm, baseline])
             if not envs:
                 continue
             x = score_matrix(histories, arm, envs, budget, norm)
-            y = score_matrix(histories, BASELINE, envs, budget, norm)
+            y = score_matrix(histories, baseline, envs, budget, norm)
             value, low, high = stratified_bootstrap_ci(
                 metrics.probability_of_improvement, x, y, reps=reps, seed=seed
             )
             rows.append(
-                dict(budget=budget, scope="+".join(envs), metric=f"prob_improvement_over_{BASELINE}",
+                dict(budget=budget, scope="+".join(envs), metric=f"prob_improvement_over_{baseline}",
                      arm=arm, n_seeds=min(x.shape[0], y.shape[0]), n_envs=len(envs), value=value,
                      ci_low=low, ci_high=high)
             )  # fmt: skip
@@ -284,7 +290,7 @@ def plot_curves(histories: Histories, path: Path, reps: int) -> None:
     plt.close(fig)
 
 
-def plot_aggregate(rows: list[dict], path: Path) -> None:
+def plot_aggregate(rows: list[dict], path: Path, baseline: str = BASELINE) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -292,7 +298,7 @@ def plot_aggregate(rows: list[dict], path: Path) -> None:
 
     fig, (ax_iqm, ax_poi) = plt.subplots(1, 2, figsize=(11, 3.8))
     budgets = sorted({r["budget"] for r in rows})
-    for ax, metric in ((ax_iqm, "iqm_normalised"), (ax_poi, f"prob_improvement_over_{BASELINE}")):
+    for ax, metric in ((ax_iqm, "iqm_normalised"), (ax_poi, f"prob_improvement_over_{baseline}")):
         selected = [r for r in rows if r["metric"] == metric]
         arms = sorted({r["arm"] for r in selected}, key=_arm_order)
         width = 0.8 / max(len(arms), 1)
@@ -324,7 +330,7 @@ def plot_aggregate(rows: list[dict], path: Path) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     ax_iqm.set_ylabel("IQM of normalised score")
-    ax_poi.set_ylabel(f"P(arm > {BASELINE})")
+    ax_poi.set_ylabel(f"P(arm > {baseline})")
     ax_poi.axhline(0.5, color="gray", linestyle="--", linewidth=1)
     ax_poi.set_ylim(-0.05, 1.1)
     fig.suptitle("rliable aggregates over envs, 95% stratified-bootstrap CI", fontsize=10)
@@ -361,7 +367,9 @@ def summary_markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def make_report(results_dir: str | Path, budgets: list[int] | None = None, reps: int = 2000) -> list[dict]:
+def make_report(
+    results_dir: str | Path, budgets: list[int] | None = None, reps: int = 2000, baseline: str = BASELINE
+) -> list[dict]:
     """
     Compute every statistic and write ``curves.png``, ``aggregate.png``, ``summary.csv`` and
     ``summary.md`` into ``results_dir``.
@@ -379,11 +387,12 @@ def make_report(results_dir: str | Path, budgets: list[int] | None = None, reps:
         )
     budgets = sorted(budgets) if budgets else default_budgets(histories)
     norm = normalisers(histories, load_random_scores(results_dir))
-    rows = per_env_rows(histories, budgets, reps) + aggregate_rows(histories, budgets, norm, reps)
+    rows = per_env_rows(histories, budgets, reps)
+    rows += aggregate_rows(histories, budgets, norm, reps, baseline=baseline)
     plot_curves(histories, results_dir / "curves.png", reps)
     aggregates = [r for r in rows if not r["metric"].startswith("mean_return")]
     if aggregates:
-        plot_aggregate(aggregates, results_dir / "aggregate.png")
+        plot_aggregate(aggregates, results_dir / "aggregate.png", baseline)
     write_summary(rows, results_dir / "summary.csv")
     atomic_write_text(results_dir / "summary.md", summary_markdown(rows))
     return rows
@@ -396,9 +405,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--budgets", nargs="*", type=int, default=None, help="default: 50k, 100k, 200k, ...")
     parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
+    parser.add_argument(
+        "--baseline", default=BASELINE, choices=list(ARMS), help="arm the probability of improvement is over"
+    )
     args = parser.parse_args(argv)
     start = time.monotonic()
-    rows = make_report(args.results_dir, args.budgets, args.reps)
+    rows = make_report(args.results_dir, args.budgets, args.reps, args.baseline)
     command = "python benchmarks/report.py " + " ".join(sys.argv[1:] if argv is None else argv)
     atomic_write_text(Path(args.results_dir) / "COMMAND_report.txt", command + "\n")
     print(summary_markdown(rows))

@@ -10,8 +10,8 @@ one torch thread, one CPU core). For every arm, after a warm-up past ``learning_
 - ``GFLOP``: floating-point operations of one gradient step (``torch.utils.flop_counter``: the matrix
   products of forward and backward passes, which are nearly all of it), and ``arithmetic``: the time
   those FLOPs take at this core's measured matrix-product rate (a (256, 256) x (256, 256) product, hot
-  in cache), i.e. the floor of an update that did nothing but its arithmetic; ``share`` is that floor
-  over ``ms/step``.
+  in cache, at the arm's ``matmul_precision``: the bf16 arms at the bf16 rate), i.e. the floor of an
+  update that did nothing but its arithmetic; ``share`` is that floor over ``ms/step``.
 - ``GEMM``: the matrix-product kernels' own time in the update under ``torch.profiler`` (profiled steps
   run slower; a rough figure, between the floor and the update time).
 
@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import shlex
 import sys
 import time
 
@@ -38,6 +39,7 @@ from torch.profiler import ProfilerActivity, profile  # noqa: E402
 from torch.utils.flop_counter import FlopCounterMode  # noqa: E402
 
 from sb3_delayed import GSAC  # noqa: E402
+from sb3_delayed.gsac.fast import matmul_precision  # noqa: E402
 
 ARMS: dict[str, dict | None] = {
     "SAC": None,
@@ -45,6 +47,9 @@ ARMS: dict[str, dict | None] = {
     "GSAC d0": dict(delay=0),
     "GSAC d1 shared": dict(delay=1, critic_layout="shared"),
     "GSAC d1 separate": dict(delay=1, critic_layout="separate"),
+    "GSAC d0 bf16": dict(delay=0, matmul_precision="bf16"),
+    "GSAC d1 shared bf16": dict(delay=1, critic_layout="shared", matmul_precision="bf16"),
+    "GSAC d1 separate bf16": dict(delay=1, critic_layout="separate", matmul_precision="bf16"),
 }
 GEMM_OPS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm")
 
@@ -58,17 +63,19 @@ def make_model(name: str, env_id: str, learning_starts: int):
     return GSAC("MlpPolicy", env_id, **options, **common)
 
 
-def gemm_rate() -> float:
-    """FLOP/s of a hot (256, 256) x (256, 256) float32 product on this core (median of 5 runs)."""
+def gemm_rate(precision: str | None = None) -> float:
+    """FLOP/s of a hot (256, 256) x (256, 256) float32 product on this core (median of 5 runs), at the
+    internal precision of GSAC's ``matmul_precision`` (None: full float32)."""
     a, b = th.randn(256, 256), th.randn(256, 256)
     rates = []
-    for _ in range(5):
-        for _ in range(20):
-            a @ b
-        start = time.perf_counter()
-        for _ in range(200):
-            a @ b
-        rates.append(200 * 2 * 256**3 / (time.perf_counter() - start))
+    with matmul_precision(precision):
+        for _ in range(5):
+            for _ in range(20):
+                a @ b
+            start = time.perf_counter()
+            for _ in range(200):
+                a @ b
+            rates.append(200 * 2 * 256**3 / (time.perf_counter() - start))
     return float(np.median(rates))
 
 
@@ -92,8 +99,9 @@ class Timer:
         setattr(self.obj, self.name, self.original)
 
 
-def breakdown(name: str, env_id: str, steps: int, learning_starts: int, rate: float) -> dict:
+def breakdown(name: str, env_id: str, steps: int, learning_starts: int, rates: dict) -> dict:
     model = make_model(name, env_id, learning_starts)
+    rate = rates[(ARMS[name] or {}).get("matmul_precision")]
     model.learn(learning_starts + 50)
     model.learn(steps // 2, reset_num_timesteps=False)  # warm
     timers = {"update": Timer(model, "train"), "predict": Timer(model.policy, "predict"),
@@ -120,7 +128,7 @@ def breakdown(name: str, env_id: str, steps: int, learning_starts: int, rate: fl
             "env_ms": parts["env"] * ms,
             "other_ms": (total - sum(parts.values())) * ms, "gflop_per_update": flops / 1e9,
             "arithmetic_ms": flops / rate * ms, "arithmetic_share": flops / rate / total,
-            "gemm_profiled_ms": gemm * ms}
+            "gemm_profiled_ms": gemm * ms, "gemm_gflop_per_s": rate / 1e9}
 
 
 def main() -> None:
@@ -135,9 +143,11 @@ def main() -> None:
     if args.cpu >= 0:
         os.sched_setaffinity(0, {args.cpu})
     th.set_num_threads(1)
-    rate = gemm_rate()
-    print(f"matrix-product rate: {rate / 1e9:.0f} GFLOP/s")
-    rows = [breakdown(name, env_id, args.steps, args.learning_starts, rate)
+    precisions = {(ARMS[name] or {}).get("matmul_precision") for name in args.algorithms}
+    rates = {precision: gemm_rate(precision) for precision in precisions}
+    for precision, rate in rates.items():
+        print(f"matrix-product rate ({precision or 'float32'}): {rate / 1e9:.0f} GFLOP/s")
+    rows = [breakdown(name, env_id, args.steps, args.learning_starts, rates)
             for env_id in args.envs for name in args.algorithms]
     columns = ["steps_per_s", "ms_per_step", "update_ms", "predict_ms", "env_ms", "other_ms",
                "gflop_per_update", "arithmetic_ms", "arithmetic_share", "gemm_profiled_ms"]
@@ -150,8 +160,10 @@ def main() -> None:
         writer.writeheader()
         writer.writerows(rows)
     with open(os.path.join(args.out, "BREAKDOWN_COMMAND.txt"), "w") as file:
-        file.write("python benchmarks/step_breakdown.py " + " ".join(sys.argv[1:]) + "\n")
-        file.write(f"matrix-product rate {rate / 1e9:.1f} GFLOP/s (one core, one thread)\n")
+        file.write("python benchmarks/step_breakdown.py " + shlex.join(sys.argv[1:]) + "\n")
+        for precision, rate in rates.items():
+            label = precision or "float32"
+            file.write(f"matrix-product rate ({label}) {rate / 1e9:.1f} GFLOP/s (one core, one thread)\n")
 
 
 if __name__ == "__main__":

@@ -157,6 +157,30 @@ def measure_memory(
     return peaks
 
 
+def plot_summary(summary: list[dict], path: str) -> None:
+    """Bars of every arm's median per-round ratio to SAC (wall clock and CPU time), targets as black lines."""
+    envs = list(dict.fromkeys(entry["env"] for entry in summary))
+    n_arms = max(sum(entry["env"] == env_id for entry in summary) for env_id in envs)
+    width = max(5.5, 0.6 * n_arms + 1.5)
+    fig, axes = plt.subplots(1, len(envs), figsize=(width * len(envs), 4.6), squeeze=False)
+    for axis, env_id in zip(axes[0], envs, strict=True):
+        entries = [e for e in summary if e["env"] == env_id]
+        positions = np.arange(len(entries))
+        axis.bar(positions - 0.2, [float(e["ratio_wall"]) for e in entries], 0.4, label="wall clock")
+        axis.bar(positions + 0.2, [float(e["ratio_cpu"]) for e in entries], 0.4, label="process CPU time")
+        for position, entry in zip(positions, entries, strict=True):
+            if entry["algorithm"] in TARGETS:
+                axis.hlines(TARGETS[entry["algorithm"]], position - 0.45, position + 0.45, colors="k")
+        labels = [e["algorithm"].replace("GSAC ", "") for e in entries]
+        axis.set_xticks(positions, labels, rotation=40, ha="right", rotation_mode="anchor")
+        axis.set(title=f"{env_id}: env-steps/s relative to SAC", ylabel="ratio (median of rounds)")
+        axis.axhline(1.0, color="grey", lw=0.5)
+        axis.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--envs", nargs="+", default=["Pendulum-v1", "Hopper-v5"])
@@ -188,7 +212,12 @@ def main() -> None:
     )
     parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory processes")
     parser.add_argument("--memory-child", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--plot-only", action="store_true", help="redraw throughput.png from summary.csv")
     args = parser.parse_args()
+    if args.plot_only:
+        with open(os.path.join(args.out, "summary.csv"), newline="") as file:
+            plot_summary(list(csv.DictReader(file)), os.path.join(args.out, "throughput.png"))
+        return
     if args.cpu >= 0:
         os.sched_setaffinity(0, {args.cpu})
     if args.memory_child is not None:
@@ -291,21 +320,7 @@ def main() -> None:
         writer.writeheader()
         writer.writerows(summary)
 
-    fig, axes = plt.subplots(1, len(args.envs), figsize=(5.5 * len(args.envs), 3.8), squeeze=False)
-    for axis, env_id in zip(axes[0], args.envs, strict=True):
-        entries = [e for e in summary if e["env"] == env_id]
-        positions = np.arange(len(entries))
-        axis.bar(positions - 0.2, [e["ratio_wall"] for e in entries], 0.4, label="wall clock")
-        axis.bar(positions + 0.2, [e["ratio_cpu"] for e in entries], 0.4, label="process CPU time")
-        for position, entry in zip(positions, entries, strict=True):
-            if entry["algorithm"] in TARGETS:
-                axis.hlines(TARGETS[entry["algorithm"]], position - 0.45, position + 0.45, colors="k")
-        axis.set_xticks(positions, [e["algorithm"].replace("GSAC ", "") for e in entries], rotation=30)
-        axis.set(title=f"{env_id}: env-steps/s relative to SAC", ylabel="ratio (median of rounds)")
-        axis.axhline(1.0, color="grey", lw=0.5)
-        axis.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(os.path.join(args.out, "throughput.png"), dpi=120)
+    plot_summary(summary, os.path.join(args.out, "throughput.png"))
     print(f"wrote {args.out}; wall time {time.perf_counter() - start:.0f} s")
 
 

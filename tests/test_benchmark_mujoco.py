@@ -345,6 +345,16 @@ def test_report_statistics_match_an_independent_computation(tmp_path: Path):
         assert 0.0 <= poi["ci_low"] <= poi["value"] <= poi["ci_high"] <= 1.0
 
 
+def test_report_takes_another_baseline(tmp_path: Path):
+    _synthetic_results(tmp_path)
+    rows = report.make_report(tmp_path, budgets=[50_000], reps=200, baseline="gsac_d1")
+    poi = [r for r in rows if r["metric"].startswith("prob_improvement")]
+    assert {(r["metric"], r["arm"]) for r in poi} == {("prob_improvement_over_gsac_d1", "sac")}
+    # sac is below gsac_d1 by construction (shift 0.5 with noise 0.3): P(sac > gsac_d1) is small
+    assert poi[0]["value"] < 0.2
+    assert (tmp_path / "aggregate.png").stat().st_size > 0
+
+
 def test_stratified_bootstrap_resamples_runs_within_tasks():
     # runs identical within each task: every resample gives the same statistic, the CI collapses
     constant = np.tile(np.array([[1.0, 5.0, 9.0]]), (4, 1))
