@@ -17,6 +17,7 @@ from sb3_delayed import GSAC
 from sb3_delayed.gsac.fast import (
     ForeachPolyak,
     TensorReplaySampler,
+    cpu_supports_bf16,
     denormals_flushed,
     flushing_denormals,
     squashed_gaussian,
@@ -282,3 +283,20 @@ def test_fast_state_follows_a_replaced_buffer():
     model.replay_buffer = copy.deepcopy(model.replay_buffer)
     model.train(gradient_steps=1, batch_size=16)
     assert model._fast_state()["sampler"].buffer is model.replay_buffer
+
+
+@pytest.mark.skipif(not cpu_supports_bf16(), reason="this CPU has no bfloat16 instructions")
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(delay=0, critic_layout="separate"),
+        dict(delay=1, critic_layout="shared"),
+        dict(delay=2, critic_layout="separate"),
+    ],
+    ids=["d0-separate", "d1-shared", "d2-separate"],
+)
+def test_fast_update_equals_reference_with_bf16_products(options):
+    # both steps round the same float32 operands to bfloat16: they agree as closely as in float32
+    reference, fast = paired_models(matmul_precision="bf16", **options)
+    logged = train_both(reference, fast)
+    assert_same(reference, fast, logged)
