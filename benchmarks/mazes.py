@@ -652,9 +652,10 @@ def contested_cells(out_dir: Path) -> dict[str, list[tuple[int, int]]]:
     if not path.is_file():
         return cells
     lines = [line for line in path.read_text().splitlines() if not line.startswith("#")]
-    for row in csv.DictReader(lines):
-        if row.get("sac_prefers") == "deceptive":
-            cells.setdefault(row["maze"], []).append((int(row["row"]), int(row["col"])))
+    rows = [row for row in csv.DictReader(lines) if row.get("sac_prefers") == "deceptive"]
+    # nearest the best goal first
+    for row in sorted(rows, key=lambda row: (row["maze"], int(row.get("cells_to_best") or 0))):
+        cells.setdefault(row["maze"], []).append((int(row["row"]), int(row["col"])))
     return cells
 
 
@@ -717,8 +718,45 @@ def pooled_rows(
     return rows
 
 
+def _share_text(value: float) -> str:
+    return f"{value:.2f}".rstrip("0").rstrip(".")
+
+
+def contested_cell_markdown(
+    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]], contested: dict[str, list]
+) -> str:
+    """Per maze, a table of each arm's share of episodes reaching the best goal from every contested
+    cell (nearest the best goal first), seed by seed in the order of the seeds column."""
+    lines = []
+    for maze_name in MAZES:
+        cells = contested.get(maze_name, [])
+        arms = [algo for algo in ALGOS if (maze_name, algo) in runs]
+        if not cells or not arms:
+            continue
+        lines.append(
+            f"\n{maze_name}, share of the episodes from each contested cell (row, col) that reach the best "
+            "goal, nearest the best goal first:\n\n"
+        )
+        lines.append("| arm | seeds | " + " | ".join(f"({row}, {col})" for row, col in cells) + " |\n")
+        lines.append("|---|---|" + "---|" * len(cells) + "\n")
+        for algo in arms:
+            seeds = runs[(maze_name, algo)]
+            entries = []
+            for cell in cells:
+                values = [_share_text(float(grid.goal_share["best"][cell])) for _, grid in seeds]
+                same = len(values) > 1 and len(set(values)) == 1
+                entries.append(f"{values[0]} ({len(values)} seeds)" if same else ", ".join(values))
+            seed_text = " ".join(str(seed) for seed, _ in seeds)
+            lines.append(f"| {ALGO_NAMES[algo]} | {seed_text} | " + " | ".join(entries) + " |\n")
+    return "".join(lines)
+
+
 def summary_markdown(
-    summary_rows: list[dict[str, Any]], pooled: list[dict[str, Any]], command: str, steps: int | None
+    summary_rows: list[dict[str, Any]],
+    pooled: list[dict[str, Any]],
+    command: str,
+    steps: int | None,
+    cell_table: str = "",
 ) -> str:
     """The summary as Markdown tables (per maze and arm, then per arm over both mazes), for the docs."""
     header = (
@@ -740,6 +778,7 @@ def summary_markdown(
                 f"| both | {ALGO_NAMES[row['algo']]} | {row['runs']} | {row['contested_best']} "
                 f"| {row['any_goal']} | {row['return']} |\n"
             )
+    lines.append(cell_table)
     return "".join(lines)
 
 
@@ -811,7 +850,13 @@ def summarize(out_dir: Path, steps: int | None, command: str, tag: str = "") -> 
         atomic_write_text(out_dir / f"summary{tag}.csv", summary.getvalue())
         atomic_write_text(
             out_dir / f"summary{tag}.md",
-            summary_markdown(summary_rows, pooled_rows(runs, contested), command, steps),
+            summary_markdown(
+                summary_rows,
+                pooled_rows(runs, contested),
+                command,
+                steps,
+                contested_cell_markdown(runs, contested),
+            ),
         )
 
     for maze_name in MAZES:

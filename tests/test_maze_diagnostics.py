@@ -79,7 +79,11 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     assert len(accuracy) == 2 * 2 * (1 + 2)
     preference = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "preference.csv")
     contested = mazes.contested_cells(tmp_path)["UMaze"]
-    assert len(contested) == 4
+    assert contested == [(6, 5), (6, 4), (6, 3), (6, 2)]  # nearest the best goal first
+    # the summary's per-cell table names them in that order, with both arms' rows
+    cell_table = (tmp_path / "summary_240.md").read_text()
+    assert "| arm | seeds | (6, 5) | (6, 4) | (6, 3) | (6, 2) |" in cell_table
+    assert "| SAC (gamma 0.995) | 0 | " in cell_table and "| GSAC (D=1, step) | 0 | " in cell_table
     assert len(preference) == 2 * len(contested) * (1 + 2)
     buffer = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "buffer.csv")
     assert len(buffer) == 2 * 2 * len(contested)

@@ -87,6 +87,14 @@ def test_a_larger_budget_extends_the_run_and_keeps_the_smaller_budgets_evaluatio
     expected = np.mean([best[free_cells[0]], *[np.mean([best[c] for c in free_cells[1:3]])] * 2])
     assert pooled["algo"] == "gsac_mass" and pooled["runs"] == "S3 S4 U0"
     assert pooled["contested_best"].startswith(f"{expected:.3f} [")
+    # per contested cell, seed by seed (equal seeds folded)
+    cells_table = mazes.contested_cell_markdown(runs, contested).splitlines()
+    share = lambda cell: f"{best[cell]:.2f}".rstrip("0").rstrip(".")  # noqa: E731
+    (u_cell,), s_cells = contested["UMaze"], contested["SMaze"]
+    assert f"| GSAC (D=1, mass) | 0 | {share(u_cell)} |" in cells_table
+    expected_s = " | ".join(f"{share(cell)} (2 seeds)" for cell in s_cells)
+    assert f"| GSAC (D=1, mass) | 3 4 | {expected_s} |" in cells_table
+    assert "| arm | seeds | " + " | ".join(f"({r}, {c})" for r, c in s_cells) + " |" in cells_table
 
     # resumed at either budget, nothing is trained or evaluated again; a smaller budget is refused
     stamps = {path: path.stat().st_mtime_ns for path in (run_dir / "grid.npz", model_dir / "step_360.zip")}
