@@ -89,7 +89,8 @@ def test_documented_defaults():
         if parameter.default is not inspect.Parameter.empty
     }
     table = (Path(__file__).resolve().parent.parent / "docs" / "gsac.md").read_text()
-    for name in ("entropy_scale", "critic_layout", "normalize_levels", "delay", "n_steps"):
+    names = ("entropy_scale", "critic_layout", "normalize_levels", "delay", "n_steps", "fast_update")
+    for name in (*names, "compile_update", "flush_denormals", "matmul_precision"):
         value = defaults[name]
         shown = f'`"{value}"`' if isinstance(value, str) else f"`{value}`"
         assert f"| `{name}` | {shown} |" in table, (name, shown)
