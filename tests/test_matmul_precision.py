@@ -109,3 +109,16 @@ def test_matmul_precision_is_saved(tmp_path, monkeypatch):
     model = GSAC("MlpPolicy", "Pendulum-v1", delay=1, policy_kwargs=NET, matmul_precision="bf16")
     model.save(tmp_path / "model.zip")
     assert GSAC.load(tmp_path / "model.zip").matmul_precision == "bf16"
+
+
+def test_loading_on_a_cpu_without_bf16_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setattr(fast, "cpu_supports_bf16", lambda: True)
+    GSAC("MlpPolicy", "Pendulum-v1", delay=1, policy_kwargs=NET, matmul_precision="bf16").save(
+        tmp_path / "m.zip"
+    )
+    monkeypatch.setattr(fast, "cpu_supports_bf16", lambda: False)
+    with pytest.raises(ValueError, match="bfloat16 instructions"):
+        GSAC.load(tmp_path / "m.zip")
+    # the way out: load it with another precision
+    loaded = GSAC.load(tmp_path / "m.zip", custom_objects={"matmul_precision": None})
+    assert loaded.matmul_precision is None

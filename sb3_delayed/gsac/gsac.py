@@ -272,6 +272,8 @@ class GSAC(SAC):
                 warnings.filterwarnings("ignore", message=r".*is ignored because a custom `replay_buffer_cl")
             super()._setup_model()
 
+        # again here: a loaded model may run on another device or CPU than the one it was saved from
+        self.matmul_precision = check_matmul_precision(getattr(self, "matmul_precision", None), self.device)
         self.discount = DelayedDiscount(self.gammas, self.delay_weights)
         as_tensor = lambda array: th.as_tensor(np.asarray(array), dtype=th.float32, device=self.device)  # noqa: E731
         self._gamma_matrix = as_tensor(self.discount.gamma_matrix)
