@@ -1,20 +1,14 @@
 """The criteria screen of the every-step mazes: margins against closed forms, contested cells only."""
 
 import csv
-import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "maze_criteria.py"
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-
-def load_script():
-    spec = importlib.util.spec_from_file_location("maze_criteria", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
+from benchmarks import maze_criteria  # noqa: E402
 
 GEOMETRY = """# scripted controller
 maze,row,col,cells_to_best,cells_to_deceptive,steps_to_best,steps_to_deceptive,sac_prefers,gsac_prefers
@@ -25,7 +19,6 @@ UMaze,6,5,9,4,48,22,deceptive,best
 
 
 def test_margins_match_closed_forms(tmp_path):
-    maze_criteria = load_script()
     (tmp_path / "geometry.csv").write_text(GEOMETRY)
     rows = maze_criteria.main(["--out", str(tmp_path)])
     # contested cells only, nearest the best goal first, every criterion for each

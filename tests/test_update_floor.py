@@ -1,22 +1,16 @@
 """The hand-written update of ``benchmarks/update_floor.py`` computes the gradients autograd computes."""
 
-import importlib.util
+import sys
 from pathlib import Path
 
 import torch as th
 
-SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "update_floor.py"
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-
-def load_script():
-    spec = importlib.util.spec_from_file_location("update_floor", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from benchmarks import update_floor  # noqa: E402
 
 
 def test_manual_update_equals_the_autograd_update():
-    update_floor = load_script()
     manual, autograd = update_floor.HandWrittenUpdate(seed=3), update_floor.HandWrittenUpdate(seed=3)
     for expected, actual in zip(autograd.parameters(), manual.parameters(), strict=True):
         assert th.equal(expected, actual)  # the same starting weights
