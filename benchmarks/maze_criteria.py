@@ -31,6 +31,7 @@ if __package__ in (None, ""):
 import numpy as np  # noqa: E402
 
 from benchmarks._common import atomic_write_text  # noqa: E402
+from benchmarks.mazes import contested_geometry  # noqa: E402
 from sb3_delayed import DelayedDiscount  # noqa: E402
 
 #: reward per step of the deceptive goal relative to the best goal's (the mazes' design)
@@ -53,19 +54,15 @@ def margin(discount: DelayedDiscount, steps_to_best: int, steps_to_deceptive: in
     return float(tail[steps_to_best - 1] / (DECEPTIVE_REWARD * tail[steps_to_deceptive - 1]) - 1.0)
 
 
-def contested_rows(geometry_path: Path) -> list[dict[str, str]]:
-    lines = [line for line in geometry_path.read_text().splitlines() if not line.startswith("#")]
-    rows = [row for row in csv.DictReader(lines) if row.get("sac_prefers") == "deceptive"]
-    return sorted(rows, key=lambda row: (row["maze"], int(row["cells_to_best"])))
-
-
 def main(argv: list[str] | None = None) -> list[dict[str, object]]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/mazes_every_step_50k", help="a maze study's folder")
     args = parser.parse_args(argv)
     out = Path(args.out)
+    if not (out / "geometry.csv").is_file():
+        raise FileNotFoundError(f"{out / 'geometry.csv'} not found: run benchmarks/mazes.py there first")
     rows = []
-    for row in contested_rows(out / "geometry.csv"):
+    for row in contested_geometry(out):
         steps = int(row["steps_to_best"]), int(row["steps_to_deceptive"])
         for name, discount in criteria().items():
             value = margin(discount, *steps)

@@ -644,17 +644,22 @@ def finished_runs(
     return runs
 
 
-def contested_cells(out_dir: Path) -> dict[str, list[tuple[int, int]]]:
-    """Per maze, the non-goal cells from which a ``gamma = 0.99`` agent prefers the deceptive goal, by
-    the folder's ``geometry.csv`` (the cells where SAC is expected to be deceived)."""
+def contested_geometry(out_dir: Path) -> list[dict[str, str]]:
+    """The rows of the folder's ``geometry.csv`` whose cell makes a ``gamma = 0.99`` agent prefer the
+    deceptive goal (where SAC is expected to be deceived), by maze, nearest the best goal first; none
+    without ``geometry.csv``."""
     path = out_dir / "geometry.csv"
-    cells: dict[str, list[tuple[int, int]]] = {}
     if not path.is_file():
-        return cells
+        return []
     lines = [line for line in path.read_text().splitlines() if not line.startswith("#")]
     rows = [row for row in csv.DictReader(lines) if row.get("sac_prefers") == "deceptive"]
-    # nearest the best goal first
-    for row in sorted(rows, key=lambda row: (row["maze"], int(row.get("cells_to_best") or 0))):
+    return sorted(rows, key=lambda row: (row["maze"], int(row.get("cells_to_best") or 0)))
+
+
+def contested_cells(out_dir: Path) -> dict[str, list[tuple[int, int]]]:
+    """Per maze, the contested cells of :func:`contested_geometry`, as (row, col)."""
+    cells: dict[str, list[tuple[int, int]]] = {}
+    for row in contested_geometry(out_dir):
         cells.setdefault(row["maze"], []).append((int(row["row"]), int(row["col"])))
     return cells
 
