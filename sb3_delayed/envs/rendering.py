@@ -32,6 +32,7 @@ class DrawableMaze(Protocol):
     @property
     def n_states(self) -> int: ...
 
+
 BEST_COLOR = "#2ca02c"
 DECEPTIVE_COLOR = "#1f77b4"
 PENALTY_COLOR = "#d62728"

@@ -372,14 +372,17 @@ class GSAC(SAC):
             else:
                 self._train_reference(gradient_steps, batch_size)
 
-    def _train_reference(self, gradient_steps: int, batch_size: int = 64) -> None:
-        """The straightforward update (SB3 SAC's ``train`` with D+1 levels): the reference of the fast one."""
-        # Switch to train mode (this affects batch norm / dropout)
+    def _start_updates(self) -> None:
+        """Train mode (batch norm / dropout) and this call's learning rates, as SAC's ``train`` begins."""
         self.policy.set_training_mode(True)
         optimizers = [self.actor.optimizer, self.critic.optimizer]
         if self.ent_coef_optimizer is not None:
             optimizers += [self.ent_coef_optimizer]
         self._update_learning_rate(optimizers)
+
+    def _train_reference(self, gradient_steps: int, batch_size: int = 64) -> None:
+        """The straightforward update (SB3 SAC's ``train`` with D+1 levels): the reference of the fast one."""
+        self._start_updates()
 
         n_levels = self.delay + 1
         scales = self._level_scales
@@ -566,11 +569,7 @@ class GSAC(SAC):
         critic update, next to the actor loss that needs it: the actor's weights are the same then, so
         are its actions, and the temperature's update (whose inputs do not change either) comes last.
         """
-        self.policy.set_training_mode(True)
-        optimizers = [self.actor.optimizer, self.critic.optimizer]
-        if self.ent_coef_optimizer is not None:
-            optimizers += [self.ent_coef_optimizer]
-        self._update_learning_rate(optimizers)
+        self._start_updates()
 
         n_levels = self.delay + 1
         state = self._fast_state()
