@@ -159,6 +159,8 @@ def test_shipped_settings_differ_only_by_the_delay():
             base = dict(env_id=env_id, seed=0, n_timesteps=5000, results_dir="", hyperparams_dir=str(folder))
             algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm="sac", **base))
             assert (algo, overrides, differences) == ("sac", {}, {})
+            algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm="sac_g995", **base))
+            assert (algo, overrides, differences) == ("sac", {"gamma": 0.995}, {})
             for arm, delay in DELAYS.items():
                 algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm=arm, **base))
                 assert algo == "gsac" and differences == {}, (conf, env_id, differences)
