@@ -227,16 +227,20 @@ def aggregate_rows(
                 )
             )
 
+        # IQMs side by side on the envs every arm reached (a partial sweep would otherwise compare an
+        # arm's IQM over some envs with another's over others), and an arm's own wider set next to it
+        shared = envs_with(arms)
         for arm in arms:
-            envs = envs_with([arm])
-            if not envs:
-                continue
-            matrix = score_matrix(histories, arm, envs, budget, norm)
-            value, low, high = stratified_bootstrap_ci(metrics.aggregate_iqm, matrix, reps=reps, seed=seed)
-            rows.append(
-                dict(budget=budget, scope="+".join(envs), metric="iqm_normalised", arm=arm,
-                     n_seeds=matrix.shape[0], n_envs=len(envs), value=value, ci_low=low, ci_high=high)
-            )  # fmt: skip
+            own = envs_with([arm])
+            for envs in dict.fromkeys(tuple(scope) for scope in (shared, own) if scope):
+                matrix = score_matrix(histories, arm, list(envs), budget, norm)
+                value, low, high = stratified_bootstrap_ci(
+                    metrics.aggregate_iqm, matrix, reps=reps, seed=seed
+                )
+                rows.append(
+                    dict(budget=budget, scope="+".join(envs), metric="iqm_normalised", arm=arm,
+                         n_seeds=matrix.shape[0], n_envs=len(envs), value=value, ci_low=low, ci_high=high)
+                )  # fmt: skip
         for arm in arms:
             if arm == baseline:
                 continue
@@ -300,6 +304,13 @@ def plot_aggregate(rows: list[dict], path: Path, baseline: str = BASELINE) -> No
     budgets = sorted({r["budget"] for r in rows})
     for ax, metric in ((ax_iqm, "iqm_normalised"), (ax_poi, f"prob_improvement_over_{baseline}")):
         selected = [r for r in rows if r["metric"] == metric]
+        # per arm and budget, the IQM on the envs every arm reached (the fewest envs): comparable points
+        narrowest = {}
+        for r in selected:
+            key = (r["arm"], r["budget"])
+            if key not in narrowest or r["n_envs"] < narrowest[key]["n_envs"]:
+                narrowest[key] = r
+        selected = list(narrowest.values())
         arms = sorted({r["arm"] for r in selected}, key=_arm_order)
         width = 0.8 / max(len(arms), 1)
         for k, arm in enumerate(arms):
@@ -333,7 +344,7 @@ def plot_aggregate(rows: list[dict], path: Path, baseline: str = BASELINE) -> No
     ax_poi.set_ylabel(f"P(arm > {baseline})")
     ax_poi.axhline(0.5, color="gray", linestyle="--", linewidth=1)
     ax_poi.set_ylim(-0.05, 1.1)
-    fig.suptitle("rliable aggregates over envs, 95% stratified-bootstrap CI", fontsize=10)
+    fig.suptitle("rliable aggregates on the envs every arm reached, 95% stratified-bootstrap CI", fontsize=10)
     _save_figure(fig, path)
     plt.close(fig)
 

@@ -347,6 +347,20 @@ def test_report_statistics_match_an_independent_computation(tmp_path: Path):
         assert 0.0 <= poi["ci_low"] <= poi["value"] <= poi["ci_high"] <= 1.0
 
 
+def test_report_compares_iqms_on_the_envs_every_arm_reached(tmp_path: Path):
+    import shutil
+
+    _synthetic_results(tmp_path)
+    shutil.rmtree(tmp_path / "runs" / "EnvB-v0" / "gsac_d1")  # a partial sweep: gsac_d1 has EnvA only
+    rows = report.make_report(tmp_path, budgets=[50_000], reps=200)
+    iqm = {(r["scope"], r["arm"]): r for r in rows if r["metric"] == "iqm_normalised"}
+    # both arms on the shared env, and SAC's wider set beside it
+    assert set(iqm) == {("EnvA-v0", "sac"), ("EnvA-v0", "gsac_d1"), ("EnvA-v0+EnvB-v0", "sac")}
+    assert iqm[("EnvA-v0", "sac")]["n_seeds"] == 4 and iqm[("EnvA-v0+EnvB-v0", "sac")]["n_seeds"] == 3
+    (poi,) = [r for r in rows if r["metric"] == "prob_improvement_over_sac"]
+    assert poi["scope"] == "EnvA-v0"
+
+
 def test_report_takes_another_baseline(tmp_path: Path):
     _synthetic_results(tmp_path)
     rows = report.make_report(tmp_path, budgets=[50_000], reps=200, baseline="gsac_d1")
