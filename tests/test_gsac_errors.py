@@ -95,3 +95,18 @@ def test_documented_defaults():
         shown = f'`"{value}"`' if isinstance(value, str) else f"`{value}`"
         assert f"| `{name}` | {shown} |" in table, (name, shown)
     assert defaults["entropy_scale"] == "mass" and defaults["ent_coef"] == "auto"
+
+
+def test_readme_states_the_defaults():
+    """The README's sentence on GSAC's defaults names what ``GSAC("MlpPolicy", env)`` builds."""
+    from pathlib import Path
+
+    model = GSAC("MlpPolicy", "Pendulum-v1")
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    (sentence,) = [p for p in readme.split("\n\n") if p.startswith("The defaults are SAC's")]
+    sentence = " ".join(sentence.split())
+    assert f"`delay={model.delay}`" in sentence
+    assert f"`gammas=[{', '.join(str(g) for g in model.gammas)}]`" in sentence
+    assert f'`entropy_scale="{model.entropy_scale}"`' in sentence and model.ent_coef == "auto"
+    assert model.policy_kwargs.get("net_arch") is None  # SB3's (256, 256)
+    assert "(256, 256) networks" in sentence
