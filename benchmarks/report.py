@@ -339,7 +339,8 @@ def plot_aggregate(rows: list[dict], path: Path, baseline: str = BASELINE) -> No
         ax.set_xticks(range(len(budgets)), [format_steps(b) for b in budgets])
         ax.set_xlabel("budget (environment steps); labels: seeds per env / envs")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        if selected:
+            ax.legend(fontsize=8)
     ax_iqm.set_ylabel("IQM of normalised score")
     ax_poi.set_ylabel(f"P(arm > {baseline})")
     ax_poi.axhline(0.5, color="gray", linestyle="--", linewidth=1)
@@ -378,34 +379,65 @@ def summary_markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def select_histories(
+    histories: Histories, arms: list[str] | None = None, envs: list[str] | None = None
+) -> Histories:
+    """The histories of the named arms and envs only (all when ``None``)."""
+    selected: Histories = defaultdict(lambda: defaultdict(dict))
+    for env_id, env_arms in histories.items():
+        if envs is not None and env_id not in envs:
+            continue
+        for arm, runs in env_arms.items():
+            if arms is None or arm in arms:
+                selected[env_id][arm] = runs
+    return selected
+
+
 def make_report(
-    results_dir: str | Path, budgets: list[int] | None = None, reps: int = 2000, baseline: str = BASELINE
+    results_dir: str | Path,
+    budgets: list[int] | None = None,
+    reps: int = 2000,
+    baseline: str = BASELINE,
+    arms: list[str] | None = None,
+    envs: list[str] | None = None,
+    out_dir: str | Path | None = None,
 ) -> list[dict]:
     """
     Compute every statistic and write ``curves.png``, ``aggregate.png``, ``summary.csv`` and
-    ``summary.md`` into ``results_dir``.
+    ``summary.md`` into ``out_dir``.
 
     :param results_dir: the runner's results folder
     :param budgets: budgets (steps) of the summary; default 50k, 100k and every multiple of 100k reached
     :param reps: bootstrap resamples
+    :param baseline: the arm the probability of improvement is over
+    :param arms: the arms compared (default: every arm of the folder); the normalisation's best score is
+        taken over these arms only, so adding runs of another arm to the folder changes nothing here
+    :param envs: the envs compared (default: every env of the folder)
+    :param out_dir: where the figures and summaries go (default ``results_dir``)
     :return: the summary rows
     """
     results_dir = Path(results_dir)
-    histories = load_histories(results_dir)
+    histories = select_histories(load_histories(results_dir), arms, envs)
     if not histories:
         raise ValueError(
             f"results_dir {results_dir} holds no evaluation history (runs/*/*/seed_*/evaluations.csv)"
+            + (f" of arms {arms}" if arms else "")
+            + (f" in envs {envs}" if envs else "")
         )
+    if arms is not None and baseline not in arms:
+        raise ValueError(f"baseline {baseline!r} is not among the arms compared {arms}")
+    out_dir = Path(out_dir) if out_dir is not None else results_dir
+    out_dir.mkdir(parents=True, exist_ok=True)
     budgets = sorted(budgets) if budgets else default_budgets(histories)
     norm = normalisers(histories, load_random_scores(results_dir))
     rows = per_env_rows(histories, budgets, reps)
     rows += aggregate_rows(histories, budgets, norm, reps, baseline=baseline)
-    plot_curves(histories, results_dir / "curves.png", reps)
+    plot_curves(histories, out_dir / "curves.png", reps)
     aggregates = [r for r in rows if not r["metric"].startswith("mean_return")]
     if aggregates:
-        plot_aggregate(aggregates, results_dir / "aggregate.png", baseline)
-    write_summary(rows, results_dir / "summary.csv")
-    atomic_write_text(results_dir / "summary.md", summary_markdown(rows))
+        plot_aggregate(aggregates, out_dir / "aggregate.png", baseline)
+    write_summary(rows, out_dir / "summary.csv")
+    atomic_write_text(out_dir / "summary.md", summary_markdown(rows))
     return rows
 
 
@@ -419,11 +451,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--baseline", default=BASELINE, choices=list(ARMS), help="arm the probability of improvement is over"
     )
+    parser.add_argument(
+        "--arms", nargs="+", default=None, choices=list(ARMS), help="arms compared (default: every arm found)"
+    )
+    parser.add_argument("--envs", nargs="+", default=None, help="default: every env found")
+    parser.add_argument("--out", default=None, help="figures and summaries go here (default: --results-dir)")
     args = parser.parse_args(argv)
     start = time.monotonic()
-    rows = make_report(args.results_dir, args.budgets, args.reps, args.baseline)
+    rows = make_report(
+        args.results_dir, args.budgets, args.reps, args.baseline, args.arms, args.envs, args.out
+    )
     command = "python benchmarks/report.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    atomic_write_text(Path(args.results_dir) / "COMMAND_report.txt", command + "\n")
+    atomic_write_text(Path(args.out or args.results_dir) / "COMMAND_report.txt", command + "\n")
     print(summary_markdown(rows))
     print(f"wall time: {time.monotonic() - start:.1f} s")
     return 0

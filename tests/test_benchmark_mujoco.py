@@ -361,6 +361,25 @@ def test_report_compares_iqms_on_the_envs_every_arm_reached(tmp_path: Path):
     assert poi["scope"] == "EnvA-v0"
 
 
+def test_report_of_chosen_arms_and_envs_into_another_folder(tmp_path: Path):
+    _synthetic_results(tmp_path)
+    full = report.make_report(tmp_path, budgets=[50_000], reps=200)
+    out = tmp_path / "only_a"
+    rows = report.make_report(tmp_path, budgets=[50_000], reps=200, envs=["EnvA-v0"], out_dir=out)
+    assert {r["scope"] for r in rows} == {"EnvA-v0"}
+    assert (out / "summary.md").is_file() and (out / "aggregate.png").is_file()
+    # per-env rows do not depend on which other envs are reported
+    key = lambda r: (r["scope"], r["metric"], r["arm"])  # noqa: E731
+    per_env = {key(r): r["value"] for r in full if r["scope"] == "EnvA-v0" and r["metric"].startswith("mean")}
+    assert per_env == {key(r): r["value"] for r in rows if r["metric"].startswith("mean")}
+    rows = report.make_report(tmp_path, budgets=[50_000], reps=200, arms=["sac"], out_dir=out)
+    assert {r["arm"] for r in rows} == {"sac"} and not any(r["metric"].startswith("prob") for r in rows)
+    with pytest.raises(ValueError, match="baseline"):
+        report.make_report(tmp_path, reps=10, arms=["gsac_d1"], out_dir=out)
+    with pytest.raises(ValueError, match="gsac_d2"):
+        report.make_report(tmp_path, reps=10, arms=["gsac_d2"], out_dir=out)
+
+
 def test_report_takes_another_baseline(tmp_path: Path):
     _synthetic_results(tmp_path)
     rows = report.make_report(tmp_path, budgets=[50_000], reps=200, baseline="gsac_d1")
