@@ -723,6 +723,79 @@ def pooled_rows(
     return rows
 
 
+def comparison_rows(
+    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]],
+    contested: dict[str, list],
+    reference: str = "gsac_mass",
+    n_resamples: int = 100_000,
+) -> list[dict[str, Any]]:
+    """Per arm other than ``reference`` (GSAC's shipped defaults), over every run of both mazes: the
+    per-run share of the contested cells' episodes reaching the best goal, the difference of means
+    (reference minus arm) and one-sided p-values that the reference's runs reach it more often (a
+    permutation test of that difference and a Mann-Whitney U test)."""
+    from scipy import stats
+
+    def per_run(algo: str) -> list[float] | None:
+        if not all((maze_name, algo) in runs for maze_name in MAZES):
+            return None
+        return [
+            run_metrics(grid, contested.get(maze_name, [])).get("contested_best", np.nan)
+            for maze_name in MAZES
+            for _, grid in runs[(maze_name, algo)]
+        ]
+
+    ours = per_run(reference)
+    rows: list[dict[str, Any]] = []
+    if ours is None or not np.all(np.isfinite(ours)):
+        return rows
+    for algo in ALGOS:
+        theirs = per_run(algo) if algo != reference else None
+        if theirs is None or not np.all(np.isfinite(theirs)):
+            continue
+        x, y = np.array(ours), np.array(theirs)
+        permutation = stats.permutation_test(
+            (x, y),
+            lambda a, b, axis: np.mean(a, axis=axis) - np.mean(b, axis=axis),
+            alternative="greater",
+            n_resamples=n_resamples,
+            vectorized=True,
+            random_state=0,
+        )
+        mann_whitney = stats.mannwhitneyu(x, y, alternative="greater") if np.ptp(np.r_[x, y]) > 0 else None
+        rows.append(
+            {
+                "algo": algo,
+                "reference": reference,
+                "runs": f"{len(x)} / {len(y)}",
+                "reference_mean": float(x.mean()),
+                "mean": float(y.mean()),
+                "difference": float(x.mean() - y.mean()),
+                "permutation_p": float(permutation.pvalue),
+                "mann_whitney_p": float(mann_whitney.pvalue) if mann_whitney is not None else 1.0,
+            }
+        )
+    return rows
+
+
+def comparison_markdown(rows: list[dict[str, Any]]) -> str:
+    """The table of :func:`comparison_rows`."""
+    if not rows:
+        return ""
+    reference = ALGO_NAMES[rows[0]["reference"]]
+    lines = [
+        f"\nAgainst {reference}, both mazes: share of a run's contested-cell episodes that reach the best "
+        f"goal, mean over runs; one-sided p-values that {reference} reaches it more often:\n\n",
+        f"| arm | runs ({reference} / arm) | {reference} | arm | difference | permutation p "
+        "| Mann-Whitney p |\n|---|---|---|---|---|---|---|\n",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {ALGO_NAMES[row['algo']]} | {row['runs']} | {row['reference_mean']:.3f} | {row['mean']:.3f} "
+            f"| {row['difference']:+.3f} | {row['permutation_p']:.2g} | {row['mann_whitney_p']:.2g} |\n"
+        )
+    return "".join(lines)
+
+
 def _share_text(value: float) -> str:
     return f"{value:.2f}".rstrip("0").rstrip(".")
 
@@ -860,7 +933,8 @@ def summarize(out_dir: Path, steps: int | None, command: str, tag: str = "") -> 
                 pooled_rows(runs, contested),
                 command,
                 steps,
-                contested_cell_markdown(runs, contested),
+                comparison_markdown(comparison_rows(runs, contested))
+                + contested_cell_markdown(runs, contested),
             ),
         )
 

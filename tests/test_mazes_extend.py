@@ -147,3 +147,32 @@ def test_a_run_killed_while_training_goes_on_from_its_last_checkpoint(tmp_path, 
     # the transitions the killed process made after its checkpoint are not in the buffer twice
     assert not np.array_equal(buffer.observations[120:180], buffer_120.observations[120:180])
     assert not (run_dir / "running.pid").exists()
+
+
+def test_comparison_with_the_defaults_matches_scipy():
+    from scipy import stats
+
+    def grid(shares: list[float]) -> mazes.PerCellEvaluation:
+        best = np.array([shares], dtype=float)
+        return mazes.PerCellEvaluation(
+            env_id="x", maze_map=np.zeros((1, len(shares))), goal_cells={"best": (0, 0), "deceptive": (0, 1)},
+            mean_return=np.ones_like(best), goal_share={"best": best, "deceptive": 1 - best},
+            episodes_per_cell=1,
+        )  # fmt: skip
+
+    cells = {maze: [(0, 0), (0, 1)] for maze in mazes.MAZES}
+    ours = {maze: [(s, grid([1.0, 1.0])) for s in range(3)] for maze in mazes.MAZES}
+    mixed = [(0, grid([1.0, 0.0])), (1, grid([1.0, 1.0])), (2, grid([0.5, 0.0]))]
+    theirs = {maze: mixed for maze in mazes.MAZES}
+    runs = {(maze, "gsac_mass"): ours[maze] for maze in mazes.MAZES}
+    runs.update({(maze, "sac_g997"): theirs[maze] for maze in mazes.MAZES})
+    runs[("UMaze", "sac")] = theirs["UMaze"]  # one maze only: no pooled comparison
+    (row,) = mazes.comparison_rows(runs, cells, n_resamples=2000)
+    x, y = np.ones(6), np.array([0.5, 1.0, 0.25] * 2)
+    assert row["algo"] == "sac_g997" and row["runs"] == "6 / 6"
+    assert row["difference"] == pytest.approx(x.mean() - y.mean())
+    assert row["mann_whitney_p"] == pytest.approx(stats.mannwhitneyu(x, y, alternative="greater").pvalue)
+    assert 0 < row["permutation_p"] < 0.1
+    table = mazes.comparison_markdown([row]).splitlines()
+    assert any(line.startswith("| SAC (gamma 0.997) | 6 / 6 | 1.000 | 0.583 | +0.417 |") for line in table)
+    assert mazes.comparison_rows({k: v for k, v in runs.items() if k[1] != "gsac_mass"}, cells) == []
