@@ -704,6 +704,20 @@ def headline_metrics(grids: list[PerCellEvaluation], contested: list[tuple[int, 
     return metrics_over_runs([(grid, contested) for grid in grids])
 
 
+def runs_of_both_mazes(
+    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]], contested: dict[str, list], algo: str
+) -> list[tuple[str, PerCellEvaluation, list]] | None:
+    """Every run of ``algo`` in both mazes as (label, grid, its maze's contested cells), labels like
+    ``U0`` / ``S3``; ``None`` unless ``algo`` has runs in every maze."""
+    if not all((maze_name, algo) in runs for maze_name in MAZES):
+        return None
+    return [
+        (f"{maze_name[0]}{seed}", grid, contested.get(maze_name, []))
+        for maze_name in MAZES
+        for seed, grid in runs[(maze_name, algo)]
+    ]
+
+
 def pooled_rows(
     runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]], contested: dict[str, list]
 ) -> list[dict[str, Any]]:
@@ -711,13 +725,9 @@ def pooled_rows(
     over runs): the average "over the seeds and both mazes" of the study's criterion."""
     rows = []
     for algo in ALGOS:
-        if not all((maze_name, algo) in runs for maze_name in MAZES):
+        labelled = runs_of_both_mazes(runs, contested, algo)
+        if labelled is None:
             continue
-        labelled = [
-            (f"{maze_name[0]}{seed}", grid, contested.get(maze_name, []))
-            for maze_name in MAZES
-            for seed, grid in runs[(maze_name, algo)]
-        ]
         metrics = metrics_over_runs([(grid, cells) for _, grid, cells in labelled])
         rows.append({"algo": algo, "runs": " ".join(label for label, _, _ in labelled), **metrics})
     return rows
@@ -736,13 +746,10 @@ def comparison_rows(
     from scipy import stats
 
     def per_run(algo: str) -> list[float] | None:
-        if not all((maze_name, algo) in runs for maze_name in MAZES):
+        labelled = runs_of_both_mazes(runs, contested, algo)
+        if labelled is None:
             return None
-        return [
-            run_metrics(grid, contested.get(maze_name, [])).get("contested_best", np.nan)
-            for maze_name in MAZES
-            for _, grid in runs[(maze_name, algo)]
-        ]
+        return [run_metrics(grid, cells).get("contested_best", np.nan) for _, grid, cells in labelled]
 
     ours = per_run(reference)
     rows: list[dict[str, Any]] = []
