@@ -66,7 +66,7 @@ RESUME_SEED_STRIDE = 1_000_003
 GSAC_ONLY_KEYS = frozenset(
     {"delay", "gammas", "delay_weights", "delayed_update_ratio", "critic_layout", "normalize_levels",
      "entropy_scale"}
-)
+)  # fmt: skip
 
 
 @dataclass
@@ -213,13 +213,26 @@ def latest_checkpoint(root: Path) -> tuple[Path, dict[str, Any]] | None:
     return best
 
 
-def newest_checkpoints(results_dir: Path):
-    """Yield ``(env_id, arm, seed, checkpoint_folder)``: the newest complete checkpoint of every run."""
+def newest_checkpoints(
+    results_dir: Path,
+    envs: list[str] | None = None,
+    arms: list[str] | None = None,
+    seeds: list[int] | None = None,
+):
+    """Yield ``(env_id, arm, seed, checkpoint_folder)``: the newest complete checkpoint of every run (of
+    the given envs, arms and seeds only, when given)."""
     for seed_dir in sorted(Path(results_dir).glob("models/*/*/seed_*")):
-        env_id, arm = seed_dir.parent.parent.name, seed_dir.parent.name
+        env_id, arm, seed = (
+            seed_dir.parent.parent.name,
+            seed_dir.parent.name,
+            int(seed_dir.name.removeprefix("seed_")),
+        )
+        if any(chosen is not None and value not in chosen for value, chosen in
+               ((env_id, envs), (arm, arms), (seed, seeds))):  # fmt: skip
+            continue
         newest = latest_checkpoint(seed_dir)
         if arm in ARMS and newest is not None:
-            yield env_id, arm, int(seed_dir.name.removeprefix("seed_")), newest[0]
+            yield env_id, arm, seed, newest[0]
 
 
 def load_checkpoint_model(arm: str, checkpoint: Path, device: str = "cpu"):
@@ -231,13 +244,14 @@ def load_checkpoint_model(arm: str, checkpoint: Path, device: str = "cpu"):
     return (SAC if ARMS[arm][0] == "sac" else GSAC).load(checkpoint / "model.zip", device=device)
 
 
-def measure_checkpoints(results_dir: Path, measure) -> list[dict[str, Any]]:
+def measure_checkpoints(results_dir: Path, measure, **choose: list | None) -> list[dict[str, Any]]:
     """
     Rows of ``measure(env_id, model, checkpoint_folder) -> [dict, ...]`` over the newest checkpoint of
-    every run, each prefixed with env, arm, seed and checkpoint_steps (printed as they come).
+    every run (of the ``envs``, ``arms`` and ``seeds`` given in ``choose``), each prefixed with env, arm,
+    seed and checkpoint_steps (printed as they come).
     """
     rows = []
-    for env_id, arm, seed, checkpoint in newest_checkpoints(results_dir):
+    for env_id, arm, seed, checkpoint in newest_checkpoints(results_dir, **choose):
         model = load_checkpoint_model(arm, checkpoint)
         steps = int(checkpoint.name.split("_")[1])
         head = {"env": env_id, "arm": arm, "seed": seed, "checkpoint_steps": steps}

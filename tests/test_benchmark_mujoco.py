@@ -140,6 +140,25 @@ def test_history_without_checkpoint_is_archived_not_overwritten(tmp_path: Path):
     assert json.loads((archive / "run.json").read_text()) == {"timesteps": 200}
 
 
+def test_newest_checkpoints_of_the_chosen_runs_only(tmp_path: Path):
+    runs = [("Hopper-v5", "sac", 0, 200), ("Hopper-v5", "sac", 0, 400)]
+    runs += [("Hopper-v5", "gsac_d1", 1, 200), ("Ant-v5", "sac", 1, 200)]
+    for env_id, arm, seed, steps in runs:
+        folder = _common.checkpoint_root(tmp_path, env_id, arm, seed) / f"ckpt_{steps:010d}"
+        folder.mkdir(parents=True)
+        (folder / "model.zip").write_bytes(b"")
+        _common.atomic_write_json(folder / "state.json", {"timesteps": steps})
+
+    def chosen(**choose):
+        return [(env, arm, seed, int(path.name[5:])) for env, arm, seed, path in
+                runner.newest_checkpoints(tmp_path, **choose)]  # fmt: skip
+
+    ant, hopper_gsac, hopper_sac = ("Ant-v5", "sac", 1, 200), ("Hopper-v5", "gsac_d1", 1, 200), runs[1]
+    assert chosen() == [ant, hopper_gsac, hopper_sac]  # the newest checkpoint of each run
+    assert chosen(envs=["Hopper-v5"], arms=["sac"]) == [hopper_sac]
+    assert chosen(seeds=[1]) == [ant, hopper_gsac]
+
+
 def test_job_validation_names_the_bad_argument(tmp_path: Path):
     with pytest.raises(ValueError, match="arm"):
         runner.Job("Pendulum-v1", "td3", 0, 1000, str(tmp_path), str(tmp_path)).validate()
@@ -453,3 +472,50 @@ def test_every_arm_has_its_own_figure_colour():
 
     assert set(report.ARM_COLORS) == set(ARMS)
     assert len(set(report.ARM_COLORS.values())) == len(ARMS)
+
+
+def test_episode_soft_level_values_by_hand():
+    from benchmarks.episode_terms import soft_level_values
+    from sb3_delayed.discount import DelayedDiscount
+
+    # gammas 0.5: Phi_0(t) = 0.5^t, Phi_1(t) = (t + 1) 0.5^t
+    discount = DelayedDiscount([0.5, 0.5])
+    rewards, log_probs = np.array([1.0, 2.0, 4.0]), np.array([9.0, 1.0, -1.0])  # log pi_0 is not counted
+    parts = soft_level_values(discount, rewards, log_probs, ent_coef=0.1, tail_values=None)
+    np.testing.assert_allclose(parts["reward"], [1 + 1 + 1, 1 + 2 + 3])
+    np.testing.assert_allclose(parts["entropy"], [-0.1 * (0.5 - 0.25), -0.1 * (1.0 - 0.75)])
+    np.testing.assert_allclose(parts["total"], parts["reward"] + parts["entropy"])
+    # cut by the time limit after 3 steps: level 0 gets 0.5^3 V_0, level 1 gets 3 * 0.5^3 V_0 + 0.5^3 V_1
+    cut = soft_level_values(discount, rewards, log_probs, ent_coef=0.1, tail_values=np.array([8.0, 16.0]))
+    np.testing.assert_allclose(cut["total"] - parts["total"], [0.125 * 8, 0.375 * 8 + 0.125 * 16])
+
+
+def test_episode_terms_of_small_models(tmp_path: Path):
+    from stable_baselines3 import SAC
+
+    from benchmarks import episode_terms
+    from sb3_delayed import GSAC
+
+    small = {"policy_kwargs": {"net_arch": [8]}, "seed": 0}
+    rows = []
+    for arm, model in (("sac", SAC("MlpPolicy", "Pendulum-v1", **small)),
+                       ("gsac_d1", GSAC("MlpPolicy", "Pendulum-v1", delay=1, **small))):  # fmt: skip
+        term_rows, level_rows = episode_terms.episode_rows(model, "Pendulum-v1", episodes=1)
+        assert [row["mode"] for row in term_rows] == ["stochastic", "deterministic"]
+        assert [row["level"] for row in level_rows] == list(range(1 if arm == "sac" else 2))
+        for row in term_rows:
+            assert row["mean_length"] == 200 and row["terminated_share"] == 0.0  # Pendulum's time limit
+            assert row["soft_reward_per_step"] == pytest.approx(
+                row["reward_per_step"] + row["entropy_cost_per_step"]
+            )
+            assert row["reward_per_step"] < 0  # Pendulum pays only costs
+            assert not any(
+                key.startswith("reward_") and key.endswith("_per_step") and key != "reward_per_step"
+                for key in row
+            )  # fmt: skip  (Pendulum reports no reward terms)
+        for row in level_rows:
+            parts = row["mean_mc_reward_part"] + row["mean_mc_entropy_part"]
+            assert np.isfinite(row["mean_q"]) and row["mean_mc"] != parts  # the time limit's tail is added
+        rows += [{"env": "Pendulum-v1", "arm": arm, "seed": 0, **row} for row in term_rows]
+    episode_terms.plot_terms(rows, tmp_path / "terms.png")
+    assert (tmp_path / "terms.png").stat().st_size > 0
