@@ -18,6 +18,7 @@ from) and as many of the deterministic one (the evaluation's), from ``env.reset(
   (stochastic mode, mean over seeds) and its mean episode length.
 
     python benchmarks/episode_terms.py --results results/mujoco_default --envs Ant-v5 Hopper-v5
+    python benchmarks/episode_terms.py --results results/mujoco_default --seeds 0 1 --out <folder>
 """
 
 from __future__ import annotations
@@ -223,6 +224,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--envs", nargs="+", default=None, help="only these envs (default: all)")
     parser.add_argument("--arms", nargs="+", default=None, help="only these arms (default: all)")
     parser.add_argument("--seeds", nargs="+", type=int, default=None, help="only these seeds (default: all)")
+    parser.add_argument("--out", type=Path, default=None, help="folder of the outputs (default: --results)")
     parser.add_argument("--episodes", type=int, default=5, help="episodes per mode and run")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
@@ -236,12 +238,14 @@ def main(argv: list[str] | None = None) -> None:
     tables: dict[str, list[dict]] = defaultdict(list)
     for row in measure_checkpoints(args.results, measure, envs=args.envs, arms=args.arms, seeds=args.seeds):
         tables[row.pop("table")].append(row)
+    out = args.out if args.out is not None else args.results
+    out.mkdir(parents=True, exist_ok=True)
     arguments = " ".join(argv if argv is not None else sys.argv[1:])
     command = f"python benchmarks/episode_terms.py {arguments}".rstrip()
-    write_commented_csv(args.results / "episode_terms.csv", tables["terms"], TERM_COLUMNS, command)
-    write_commented_csv(args.results / "episode_levels.csv", tables["levels"], LEVEL_COLUMNS, command)
-    plot_terms(tables["terms"], args.results / "episode_terms.png")
-    print(f"wrote {args.results / 'episode_terms.csv'}, episode_levels.csv and episode_terms.png")
+    write_commented_csv(out / "episode_terms.csv", tables["terms"], TERM_COLUMNS, command)
+    write_commented_csv(out / "episode_levels.csv", tables["levels"], LEVEL_COLUMNS, command)
+    plot_terms(tables["terms"], out / "episode_terms.png")
+    print(f"wrote {out / 'episode_terms.csv'}, episode_levels.csv and episode_terms.png")
 
 
 if __name__ == "__main__":
