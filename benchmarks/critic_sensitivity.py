@@ -29,19 +29,13 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from benchmarks._common import write_commented_csv  # noqa: E402
+from benchmarks.mazes import ent_coef_of  # noqa: E402
 from benchmarks.mujoco import measure_checkpoints  # noqa: E402
 
 COLUMNS = (
     "env", "arm", "seed", "checkpoint_steps", "term", "mean", "action_std", "state_std", "ent_coef",
     "action_std_over_ent_coef",
 )
-
-
-def ent_coef_value(model) -> float:
-    """The entropy coefficient the model trains with now (fixed or learnt)."""
-    if getattr(model, "log_ent_coef", None) is not None:
-        return float(th.exp(model.log_ent_coef.detach()).item())
-    return float(model.ent_coef_tensor.item())
 
 
 def value_terms(model, observations: th.Tensor, actions: th.Tensor) -> dict[str, th.Tensor]:
@@ -76,7 +70,7 @@ def critic_sensitivity(
     batch_actions = th.as_tensor(
         rng.uniform(-1.0, 1.0, size=(n_drawn * n_actions, action_dim)), dtype=th.float32, device=model.device
     )
-    ent_coef = ent_coef_value(model)
+    ent_coef = ent_coef_of(model)
     results = []
     for term, values in value_terms(model, batch_states, batch_actions).items():
         grid = values.reshape(n_drawn, n_actions)
