@@ -5,12 +5,21 @@ steps at both goals from every cell), the value of going to each goal under a cr
 tail sum of its weights from the arrival on (a goal pays every step for ever as the learners see it:
 ``sum_{t >= t_goal - 1} w(t)``, times 1.0 for the best goal and 0.8 for the deceptive one). The margin
 ``V_best / V_deceptive - 1`` is positive where the criterion prefers the best goal. Criteria: SAC's
-geometric discounts, GSAC's ``Phi_1`` (equal gammas 0.99) and the monotone weightings
+geometric discounts, GSAC's ``Phi_1`` (equal gammas 0.99), the weightings ``Phi_0 + w Phi_1`` between the
+two (delay 1, ``delay_weights=[1, w]``) and the monotone weightings
 ``DelayedDiscount.toward_geometric(0.99, target, D)`` (the horizon of ``target`` with the bootstraps of 0.99).
+
+Each criterion's shape goes beside its margins: ``present_weight = w(0) / sum_t w(t)``, how much the
+current step counts per unit of the criterion's mass (a per-step cost of the action being chosen weighs
+this much in the actor's objective; SAC at 0.99: 0.01), ``peak_over_present = max_t w(t) / w(0)`` (1 for a
+decreasing, time-consistent weighting; above 1 the current step counts less than a later one), the
+step of that peak, and the mean delay ``sum_t t w(t) / sum_t w(t)`` (the horizon).
 
     python benchmarks/maze_criteria.py --out results/mazes_every_step_50k
 
-Writes ``criteria_margins.csv`` next to ``geometry.csv`` (one row per contested cell and criterion).
+Writes ``criteria_margins.csv`` (one row per contested cell and criterion) and ``criteria_shape.csv``
+(one row per criterion: its shape and how many contested cells prefer the best goal) next to
+``geometry.csv``.
 """
 
 from __future__ import annotations
@@ -43,6 +52,8 @@ def criteria() -> dict[str, DelayedDiscount]:
     """The screened criteria, by name."""
     named = {f"gamma {gamma}": DelayedDiscount([gamma]) for gamma in (0.99, 0.995, 0.997)}
     named["Phi_1 (0.99, 0.99)"] = DelayedDiscount([0.99, 0.99])
+    for weight in (0.02, 0.05, 0.1):
+        named[f"Phi_0 + {weight} Phi_1 (0.99, 0.99)"] = DelayedDiscount([0.99, 0.99], [1.0, weight])
     for target in (0.995, 0.997):
         named[f"toward_geometric(0.99, {target}, D=5)"] = DelayedDiscount.toward_geometric(0.99, target, 5)
     return named
@@ -52,6 +63,27 @@ def margin(discount: DelayedDiscount, steps_to_best: int, steps_to_deceptive: in
     """``V_best / V_deceptive - 1`` for goals that pay every step from their arrival on."""
     tail = np.cumsum(discount.eta(HORIZON)[::-1])[::-1]
     return float(tail[steps_to_best - 1] / (DECEPTIVE_REWARD * tail[steps_to_deceptive - 1]) - 1.0)
+
+
+def shape(discount: DelayedDiscount) -> dict[str, float]:
+    """The present weight, the hump (peak over present weight, peak step) and the mean delay of ``w(t)``."""
+    eta = discount.eta(HORIZON)
+    mass = eta.sum()
+    return {
+        "present_weight": round(float(eta[0] / mass), 6),
+        "peak_over_present": round(float(eta.max() / eta[0]), 3),
+        "peak_step": int(eta.argmax()),
+        "mean_delay": round(float(np.arange(HORIZON) @ eta / mass), 1),
+    }
+
+
+def _write_csv(path: Path, rows: list[dict[str, object]], command: str) -> None:
+    text = io.StringIO()
+    text.write(f"# {command}\n")
+    writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, text.getvalue())
 
 
 def main(argv: list[str] | None = None) -> list[dict[str, object]]:
@@ -70,18 +102,18 @@ def main(argv: list[str] | None = None) -> list[dict[str, object]]:
             rows.append({"maze": row["maze"], "row": row["row"], "col": row["col"],
                          "steps_to_best": steps[0], "steps_to_deceptive": steps[1], "criterion": name,
                          "margin": round(value, 4), "prefers": prefers})  # fmt: skip
-    text = io.StringIO()
-    text.write(f"# python benchmarks/maze_criteria.py {shlex.join(sys.argv[1:] if argv is None else argv)}\n")
-    writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(out / "criteria_margins.csv", text.getvalue())
-    for name in criteria():
+    command = f"python benchmarks/maze_criteria.py {shlex.join(sys.argv[1:] if argv is None else argv)}"
+    _write_csv(out / "criteria_margins.csv", rows, command)
+    shapes = []
+    for name, discount in criteria().items():
         margins = [r for r in rows if r["criterion"] == name]
         best = sum(r["prefers"] == "best" for r in margins)
+        shapes.append({"criterion": name, **shape(discount), "contested_cells": len(margins),
+                       "prefer_best": best, "min_margin": min(r["margin"] for r in margins)})  # fmt: skip
         values = ", ".join(f"{r['margin']:+.3f}" for r in margins)
         print(f"{name:<36} best goal from {best} of {len(margins)} contested cells: {values}")
-    print(f"wrote {os.path.join(args.out, 'criteria_margins.csv')}")
+    _write_csv(out / "criteria_shape.csv", shapes, command)
+    print(f"wrote {os.path.join(args.out, 'criteria_margins.csv')} and criteria_shape.csv")
     return rows
 
 

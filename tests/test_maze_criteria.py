@@ -48,3 +48,26 @@ def test_margins_match_closed_forms(tmp_path):
     lines = (tmp_path / "criteria_margins.csv").read_text().splitlines()
     assert lines[0].startswith("# python benchmarks/maze_criteria.py")
     assert len(list(csv.DictReader(lines[1:]))) == len(rows)
+
+
+def test_criteria_shapes(tmp_path):
+    (tmp_path / "geometry.csv").write_text(GEOMETRY)
+    maze_criteria.main(["--out", str(tmp_path)])
+    lines = (tmp_path / "criteria_shape.csv").read_text().splitlines()
+    assert lines[0].startswith("# python benchmarks/maze_criteria.py")
+    shapes = {row["criterion"]: row for row in csv.DictReader(lines[1:])}
+    assert list(shapes) == list(maze_criteria.criteria())
+    # geometric: w(0) / mass = 1 - gamma, no hump, mean delay gamma / (1 - gamma)
+    sac = shapes["gamma 0.99"]
+    assert float(sac["present_weight"]) == pytest.approx(0.01) and float(sac["peak_over_present"]) == 1.0
+    assert float(sac["mean_delay"]) == pytest.approx(99.0, abs=0.1) and sac["peak_step"] == "0"
+    # Phi_1 = (t + 1) 0.99^t: mass 1e4, peak at t = 98 and 99 of 99 * 0.99^98 + ... = 100 * 0.99^99
+    phi = shapes["Phi_1 (0.99, 0.99)"]
+    assert float(phi["present_weight"]) == pytest.approx(1e-4)
+    assert float(phi["peak_over_present"]) == pytest.approx(100 * 0.99**99, abs=1e-3)
+    assert float(phi["mean_delay"]) == pytest.approx(198.0, abs=0.1)
+    # Phi_0 + w Phi_1 lies between them, its hump growing with w
+    humps = [float(shapes[f"Phi_0 + {w} Phi_1 (0.99, 0.99)"]["peak_over_present"]) for w in (0.02, 0.05, 0.1)]
+    assert 1.0 < humps[0] < humps[1] < humps[2] < float(phi["peak_over_present"])
+    assert all(row["contested_cells"] == "2" for row in shapes.values())
+    assert shapes["gamma 0.997"]["prefer_best"] == "2" and shapes["gamma 0.99"]["prefer_best"] == "0"
