@@ -33,17 +33,20 @@ ARMS: dict[str, tuple[str, int | None]] = {
     "gsac_d2_mass": ("gsac", 2),
     "gsac_d1_bf16": ("gsac", 1),
     "sac_g995": ("sac", None),
+    "gsac_d1_w01": ("gsac", 1),
 }
 #: Arguments an arm sets on top of the shared hyperparameters (the ``_mass`` arms: the actor's
 #: entropy weighed per unit of criterion mass, see ``GSAC(entropy_scale=...)``; ``_bf16``: the update's
 #: matrix products from bfloat16-rounded inputs, ``GSAC(matmul_precision="bf16")``; ``sac_g995``: stock SAC
 #: with the longer horizon of gamma 0.995, the control a sceptic asks for, since GSAC's criterion weighs
-#: later rewards more than SAC's gamma 0.99 does).
+#: later rewards more than SAC's gamma 0.99 does; ``gsac_d1_w01``: the criterion ``Phi_0 + 0.1 Phi_1``,
+#: whose current step weighs 10 times more than under the default ``Phi_1``).
 ARM_OPTIONS: dict[str, dict[str, object]] = {
     "gsac_d1_mass": {"entropy_scale": "mass"},
     "gsac_d2_mass": {"entropy_scale": "mass"},
     "gsac_d1_bf16": {"matmul_precision": "bf16"},
     "sac_g995": {"gamma": 0.995},
+    "gsac_d1_w01": {"delay_weights": [1.0, 0.1]},
 }
 
 DEFAULT_ENVS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")

@@ -80,6 +80,9 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "gsac_mass": ("gsac", {"entropy_scale": "mass"}),
     "gsac_mass_n8": ("gsac", {"entropy_scale": "mass", "n_steps": 8}),
     "gsac_n16": ("gsac", {"n_steps": 16}),
+    # Phi_0 + 0.1 Phi_1: the far goal from every contested cell (criteria screen) with the current step
+    # weighing 10 times more than under Phi_1 (the MuJoCo diagnosis of Ant)
+    "gsac_w01": ("gsac", {"entropy_scale": "mass", "delay_weights": [1.0, 0.1]}),
 }
 ALGOS = tuple(ARMS)
 ALGO_NAMES = {
@@ -90,6 +93,7 @@ ALGO_NAMES = {
     "gsac_mass": "GSAC (D=1, mass)",
     "gsac_mass_n8": "GSAC (D=1, mass, n=8)",
     "gsac_n16": "GSAC (D=1, n=16)",
+    "gsac_w01": "GSAC (D=1, mass, Phi_0 + 0.1 Phi_1)",
 }
 DELAY_KEYS = (
     "delay",

@@ -168,7 +168,14 @@ def test_job_validation_names_the_bad_argument(tmp_path: Path):
         runner.Job("Pendulum-v1", "sac", 0, 1100, "", "", eval_freq=200, checkpoint_freq=200).validate()
 
 
-DELAYS = {"gsac_d1": 1, "gsac_d2": 2, "gsac_d1_mass": 1, "gsac_d2_mass": 2, "gsac_d1_bf16": 1}
+DELAYS = {
+    "gsac_d1": 1,
+    "gsac_d2": 2,
+    "gsac_d1_mass": 1,
+    "gsac_d2_mass": 2,
+    "gsac_d1_bf16": 1,
+    "gsac_d1_w01": 1,
+}
 
 
 def test_shipped_settings_differ_only_by_the_delay():
@@ -186,6 +193,7 @@ def test_shipped_settings_differ_only_by_the_delay():
                 assert overrides["delay"] == delay
                 assert overrides.get("entropy_scale", "step") == ("mass" if arm.endswith("_mass") else "step")
                 assert overrides.get("matmul_precision") == ("bf16" if arm.endswith("_bf16") else None)
+                assert overrides.get("delay_weights") == ([1.0, 0.1] if arm.endswith("_w01") else None)
                 assert len(overrides.get("gammas", [0.99] * (delay + 1))) == delay + 1
 
 
