@@ -25,8 +25,6 @@ Writes ``criteria_margins.csv`` (one row per contested cell and criterion) and `
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import os
 import shlex
 import sys
@@ -39,7 +37,7 @@ if __package__ in (None, ""):
 
 import numpy as np  # noqa: E402
 
-from benchmarks._common import atomic_write_text  # noqa: E402
+from benchmarks._common import write_commented_csv  # noqa: E402
 from benchmarks.mazes import contested_geometry  # noqa: E402
 from sb3_delayed import DelayedDiscount  # noqa: E402
 
@@ -77,15 +75,6 @@ def shape(discount: DelayedDiscount) -> dict[str, float]:
     }
 
 
-def _write_csv(path: Path, rows: list[dict[str, object]], command: str) -> None:
-    text = io.StringIO()
-    text.write(f"# {command}\n")
-    writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(path, text.getvalue())
-
-
 def main(argv: list[str] | None = None) -> list[dict[str, object]]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/mazes_every_step_50k", help="a maze study's folder")
@@ -103,7 +92,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, object]]:
                          "steps_to_best": steps[0], "steps_to_deceptive": steps[1], "criterion": name,
                          "margin": round(value, 4), "prefers": prefers})  # fmt: skip
     command = f"python benchmarks/maze_criteria.py {shlex.join(sys.argv[1:] if argv is None else argv)}"
-    _write_csv(out / "criteria_margins.csv", rows, command)
+    write_commented_csv(out / "criteria_margins.csv", rows, list(rows[0]), command)
     shapes = []
     for name, discount in criteria().items():
         margins = [r for r in rows if r["criterion"] == name]
@@ -112,7 +101,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, object]]:
                        "prefer_best": best, "min_margin": min(r["margin"] for r in margins)})  # fmt: skip
         values = ", ".join(f"{r['margin']:+.3f}" for r in margins)
         print(f"{name:<36} best goal from {best} of {len(margins)} contested cells: {values}")
-    _write_csv(out / "criteria_shape.csv", shapes, command)
+    write_commented_csv(out / "criteria_shape.csv", shapes, list(shapes[0]), command)
     print(f"wrote {os.path.join(args.out, 'criteria_margins.csv')} and criteria_shape.csv")
     return rows
 
