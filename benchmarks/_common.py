@@ -40,11 +40,15 @@ ARMS: dict[str, tuple[str, int | None]] = {
 #: matrix products from bfloat16-rounded inputs, ``GSAC(matmul_precision="bf16")``; ``sac_g995``: stock SAC
 #: with the longer horizon of gamma 0.995, the control a sceptic asks for, since GSAC's criterion weighs
 #: later rewards more than SAC's gamma 0.99 does; ``gsac_d1_w01``: the criterion ``Phi_0 + 0.1 Phi_1``,
-#: whose current step weighs 10 times more than under the default ``Phi_1``).
+#: whose current step weighs 10 times more than under the paper's ``Phi_1``: GSAC's default since it was
+#: measured on the five tasks). Every other GSAC arm keeps the paper's one-hot criterion ``L_D`` it was run
+#: with before the default changed, so a resumed or rerun sweep trains what its results hold.
 ARM_OPTIONS: dict[str, dict[str, object]] = {
-    "gsac_d1_mass": {"entropy_scale": "mass"},
-    "gsac_d2_mass": {"entropy_scale": "mass"},
-    "gsac_d1_bf16": {"matmul_precision": "bf16"},
+    "gsac_d1": {"delay_weights": [0.0, 1.0]},
+    "gsac_d2": {"delay_weights": [0.0, 0.0, 1.0]},
+    "gsac_d1_mass": {"entropy_scale": "mass", "delay_weights": [0.0, 1.0]},
+    "gsac_d2_mass": {"entropy_scale": "mass", "delay_weights": [0.0, 0.0, 1.0]},
+    "gsac_d1_bf16": {"matmul_precision": "bf16", "delay_weights": [0.0, 1.0]},
     "sac_g995": {"gamma": 0.995},
     "gsac_d1_w01": {"delay_weights": [1.0, 0.1]},
 }

@@ -88,6 +88,9 @@ def main() -> None:
             "MlpPolicy",
             args.env,
             delay=args.delay,
+            # the criterion and actor this study was measured with (GSAC's defaults of the time)
+            delay_weights=[0.0] * args.delay + [1.0],
+            entropy_scale="step",
             normalize_levels=normalize,
             learning_starts=args.learning_starts,
             policy_kwargs={"net_arch": args.net_arch},

@@ -75,11 +75,12 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "sac_g995": ("sac", {"gamma": 0.995}),
     # the smallest geometric discount that prefers the best goal from every contested cell (> 0.9961)
     "sac_g997": ("sac", {"gamma": 0.997}),
-    # the paper's actor (GSAC's default before the maze study); gsac.yml's maze entries are "mass"
-    "gsac": ("gsac", {"entropy_scale": "step"}),
-    "gsac_mass": ("gsac", {"entropy_scale": "mass"}),
-    "gsac_mass_n8": ("gsac", {"entropy_scale": "mass", "n_steps": 8}),
-    "gsac_n16": ("gsac", {"n_steps": 16}),
+    # the paper's actor (GSAC's default before the maze study); gsac.yml's maze entries are "mass".
+    # These arms keep the paper's criterion Phi_1 (GSAC's default when they were run)
+    "gsac": ("gsac", {"entropy_scale": "step", "delay_weights": [0.0, 1.0]}),
+    "gsac_mass": ("gsac", {"entropy_scale": "mass", "delay_weights": [0.0, 1.0]}),
+    "gsac_mass_n8": ("gsac", {"entropy_scale": "mass", "n_steps": 8, "delay_weights": [0.0, 1.0]}),
+    "gsac_n16": ("gsac", {"n_steps": 16, "delay_weights": [0.0, 1.0]}),
     # Phi_0 + 0.1 Phi_1: the far goal from every contested cell (criteria screen) with the current step
     # weighing 10 times more than under Phi_1 (the MuJoCo diagnosis of Ant)
     "gsac_w01": ("gsac", {"entropy_scale": "mass", "delay_weights": [1.0, 0.1]}),

@@ -193,7 +193,9 @@ def test_shipped_settings_differ_only_by_the_delay():
                 assert overrides["delay"] == delay
                 assert overrides.get("entropy_scale", "step") == ("mass" if arm.endswith("_mass") else "step")
                 assert overrides.get("matmul_precision") == ("bf16" if arm.endswith("_bf16") else None)
-                assert overrides.get("delay_weights") == ([1.0, 0.1] if arm.endswith("_w01") else None)
+                # every arm pins its criterion: the paper's one-hot L_D, or Phi_0 + 0.1 Phi_1 (the default)
+                one_hot = [0.0] * delay + [1.0]
+                assert overrides["delay_weights"] == ([1.0, 0.1] if arm.endswith("_w01") else one_hot)
                 assert len(overrides.get("gammas", [0.99] * (delay + 1))) == delay + 1
 
 
@@ -203,7 +205,8 @@ def test_settings_differing_beyond_the_delay_are_reported(tmp_path: Path, tiny_h
     job = runner.Job("Pendulum-v1", "gsac_d1", 0, 1000, str(tmp_path), str(tiny_hyperparams))
     _, _, overrides, differences = runner.arm_hyperparams(job)
     assert differences == {"batch_size": {"sac": 32, "gsac": 64}}
-    assert overrides == {"delay": 1}  # the entry's two discounts already fit delay 1
+    # the entry's two discounts already fit delay 1; the arm pins the paper's criterion
+    assert overrides == {"delay": 1, "delay_weights": [0.0, 1.0]}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -464,10 +467,11 @@ def test_critic_sensitivity_terms_and_buffer_round_trip(tmp_path):
     assert rows[0]["action_std"] > 0 and rows[0]["action_std_over_ent_coef"] == rows[0]["action_std"] / 0.5
 
     for entropy_scale in ("step", "mass"):
-        gsac = GSAC("MlpPolicy", "Pendulum-v1", delay=1, entropy_scale=entropy_scale, **small)
+        options = {"entropy_scale": entropy_scale, "delay_weights": [0.0, 1.0]}
+        gsac = GSAC("MlpPolicy", "Pendulum-v1", delay=1, **options, **small)
         rows = {row["term"]: row for row in critic_sensitivity.critic_sensitivity(gsac, observations, 8, 16)}
         assert set(rows) == {"Q_0", "Q_1", "actor"}
-        # default weights (0, 1): the actor's value term is Q_1, divided by M = 1/(1 - gamma_1) for "mass"
+        # the paper's weights (0, 1): the actor's value term is Q_1, divided by M = 1/(1 - gamma_1) for "mass"
         mass = 1.0 if entropy_scale == "step" else 1.0 / (1.0 - gsac.gammas[1])
         np.testing.assert_allclose(rows["actor"]["mean"], rows["Q_1"]["mean"] / mass, rtol=1e-5)
         np.testing.assert_allclose(rows["actor"]["action_std"], rows["Q_1"]["action_std"] / mass, rtol=1e-5)

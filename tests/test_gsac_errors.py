@@ -108,5 +108,32 @@ def test_readme_states_the_defaults():
     assert f"`delay={model.delay}`" in sentence
     assert f"`gammas=[{', '.join(str(g) for g in model.gammas)}]`" in sentence
     assert f'`entropy_scale="{model.entropy_scale}"`' in sentence and model.ent_coef == "auto"
+    assert f"`delay_weights=[{', '.join(f'{w:g}' for w in model.delay_weights)}]`" in sentence
     assert model.policy_kwargs.get("net_arch") is None  # SB3's (256, 256)
     assert "(256, 256) networks" in sentence
+
+
+def test_default_delay_weights_put_ten_times_level_0s_mass_on_the_last_level():
+    from sb3_delayed import DelayedDiscount
+    from sb3_delayed.gsac import default_delay_weights
+
+    assert default_delay_weights([0.99]) == [1.0]  # delay 0: SAC
+    assert default_delay_weights([0.99, 0.99]) == [1.0, 0.1]  # Phi_0 + 0.1 Phi_1
+    assert default_delay_weights([0.99, 0.98]) == [1.0, 0.2]
+    weights = default_delay_weights([0.99, 0.9, 0.8])
+    assert weights[:2] == [1.0, 0.0]
+    masses = [DelayedDiscount([0.99, 0.9, 0.8][: d + 1], [0.0] * d + [1.0]).mass() for d in range(3)]
+    np.testing.assert_allclose(weights[2] * masses[2], 10.0 * masses[0], rtol=1e-10)
+    with pytest.raises(ValueError, match="gammas"):
+        default_delay_weights([0.99, 1.0])
+
+
+def test_gsac_defaults_to_default_delay_weights_and_keeps_explicit_ones():
+    from sb3_delayed.gsac import default_delay_weights
+
+    assert GSAC("MlpPolicy", "Pendulum-v1").delay_weights == [1.0, 0.1]
+    assert GSAC("MlpPolicy", "Pendulum-v1", delay=0).delay_weights == [1.0]
+    model = GSAC("MlpPolicy", "Pendulum-v1", delay=2, gammas=[0.99, 0.95, 0.9])
+    assert model.delay_weights == default_delay_weights([0.99, 0.95, 0.9])
+    paper = GSAC("MlpPolicy", "Pendulum-v1", delay_weights=[0.0, 1.0])
+    assert paper.delay_weights == [0.0, 1.0] and paper._actor_levels == [1]

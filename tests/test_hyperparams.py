@@ -77,6 +77,14 @@ def test_paper_entries_follow_the_paper_table():
             ), env_id
             if algo == "gsac":
                 assert entry["gammas"] == [0.99, 0.99] and entry["delayed_update_ratio"] == 1
+                # the paper's criterion L_1 and actor, not GSAC's defaults
+                assert entry["delay_weights"] == [0.0, 1.0] and entry["entropy_scale"] == "step", env_id
+
+
+def test_default_entries_leave_the_criterion_to_the_library_default():
+    # gsac.yml ships GSAC's default criterion by not naming one (default_delay_weights of its gammas)
+    for env_id, entry in load("gsac.yml").items():
+        assert "delay_weights" not in entry, env_id
 
 
 def test_every_shipped_file_is_packaged_as_data():

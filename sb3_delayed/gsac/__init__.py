@@ -2,7 +2,7 @@
 
 from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer, DelayedReplayBufferSamples
 from sb3_delayed.gsac.critics import StackedLinear, VectorizedCritic
-from sb3_delayed.gsac.gsac import GSAC
+from sb3_delayed.gsac.gsac import GSAC, default_delay_weights
 from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
 
 __all__ = [
@@ -15,4 +15,5 @@ __all__ = [
     "MultiInputPolicy",
     "StackedLinear",
     "VectorizedCritic",
+    "default_delay_weights",
 ]

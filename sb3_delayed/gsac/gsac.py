@@ -54,7 +54,37 @@ def _check_gammas(gammas: Sequence[float] | None, gamma: float, delay: int) -> l
     return values.tolist()
 
 
-def _check_delay_weights(delay_weights: Sequence[float] | None, delay: int) -> list[float]:
+#: In GSAC's default criterion ``Phi_0 + w_D Phi_D`` the last level carries this many times level 0's
+#: discount mass: the current step keeps a weight of order ``1 / (1 + ratio)`` of SAC's (measured on the
+#: five MuJoCo tasks, where the paper's one-hot ``Phi_D`` lets the action's own cost go unseen).
+DEFAULT_LAST_LEVEL_MASS_RATIO = 10.0
+
+
+def default_delay_weights(gammas: Sequence[float]) -> list[float]:
+    """
+    GSAC's default ``delay_weights`` for discounts ``gamma_0 .. gamma_D``: ``w_0 = 1``,
+    ``w_D = 10 * prod_{1<=i<=D} (1 - gamma_i)`` (level D's mass ``sum_t w_D Phi_D(t)`` is ten times
+    level 0's), zeros between; ``[1.0]`` for ``D = 0`` (SAC). For ``D = 1`` and gammas 0.99: ``[1, 0.1]``,
+    the criterion ``Phi_0 + 0.1 Phi_1``. The paper's criterion ``L_D`` is the one-hot ``[0, .., 0, 1]``.
+
+    :param gammas: The D+1 discounts, each in (0, 1)
+    :return: D+1 weights
+    """
+    values = check_gammas(gammas)
+    weights = [0.0] * len(values)
+    weights[0] = 1.0
+    if len(values) > 1:
+        # level masses m_d = prod_{i<=d} 1/(1-gamma_i): w_D m_D = ratio * m_0; 12 digits so 0.99 gives 0.1
+        last = DEFAULT_LAST_LEVEL_MASS_RATIO * float(np.prod(1.0 - values[1:]))
+        weights[-1] = float(f"{last:.12g}")
+    return weights
+
+
+def _check_delay_weights(
+    delay_weights: Sequence[float] | None, delay: int, gammas: Sequence[float]
+) -> list[float]:
+    if delay_weights is None:
+        return default_delay_weights(gammas)
     values = check_weights(delay_weights, delay + 1, name="delay_weights")
     if not np.any(values != 0.0):
         raise ValueError("delay_weights must not be all zero (the actor would have no objective)")
@@ -86,7 +116,10 @@ class GSAC(SAC):
     :param gammas: The D+1 discounts ``gamma_0 .. gamma_D``, each in (0, 1);
         default ``[gamma] * (delay + 1)``. ``gamma`` must then be left at its default or equal ``gammas[0]``.
     :param delay_weights: Real weights ``w_d`` of the criterion ``sum_d w_d Q_d`` maximised by the actor;
-        default one-hot on the last level (the paper's ``L_D``).
+        default ``default_delay_weights(gammas)``: ``[1, 0.1]`` for ``delay=1`` and gammas 0.99 (the
+        criterion ``Phi_0 + 0.1 Phi_1``), measured better than the paper's one-hot ``[0, 1]`` (``L_D``,
+        under which the current step's reward weighs 1 in the criterion's mass of 10,000) on the five
+        MuJoCo tasks; pass ``[0, .., 0, 1]`` for the paper's criterion.
     :param delayed_update_ratio: Level d+1 is updated (critic step and target update) once for every
         ``delayed_update_ratio`` updates of level d (the paper uses 1).
     :param critic_layout: ``"separate"``: one network per level and twin (the paper);
@@ -179,7 +212,7 @@ class GSAC(SAC):
     ):
         self.delay = _check_int(delay, "delay", 0)
         self.gammas = _check_gammas(gammas, gamma, self.delay)
-        self.delay_weights = _check_delay_weights(delay_weights, self.delay)
+        self.delay_weights = _check_delay_weights(delay_weights, self.delay, self.gammas)
         self.delayed_update_ratio = _check_int(delayed_update_ratio, "delayed_update_ratio", 1)
         if critic_layout not in CRITIC_LAYOUTS:
             raise ValueError(f"critic_layout must be one of {CRITIC_LAYOUTS}, got {critic_layout!r}")

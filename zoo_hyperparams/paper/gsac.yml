@@ -24,6 +24,8 @@ default: &paper-defaults
   delay: 1
   gammas: [0.99, 0.99]
   delayed_update_ratio: 1
+  # the paper's criterion L_1 = Phi_1 (GSAC's default is Phi_0 + 0.1 Phi_1, delay_weights [1, 0.1])
+  delay_weights: [0.0, 1.0]
   # the paper's actor loss alpha log pi - Q_D (GSAC's default is entropy_scale "mass")
   entropy_scale: 'step'
 
