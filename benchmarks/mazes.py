@@ -86,6 +86,9 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "gsac_w01": ("gsac", {"entropy_scale": "mass", "delay_weights": [1.0, 0.1]}),
 }
 ALGOS = tuple(ARMS)
+#: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the
+#: MuJoCo study), then the configuration the maze study chose (``Phi_1`` with ``"mass"``)
+REFERENCE_ARMS = ("gsac_w01", "gsac_mass")
 ALGO_NAMES = {
     "sac": "SAC",
     "sac_g995": "SAC (gamma 0.995)",
@@ -744,7 +747,7 @@ def comparison_rows(
     reference: str = "gsac_mass",
     n_resamples: int = 100_000,
 ) -> list[dict[str, Any]]:
-    """Per arm other than ``reference`` (GSAC's shipped defaults), over every run of both mazes: the
+    """Per arm other than ``reference`` (one of ``REFERENCE_ARMS``), over every run of both mazes: the
     per-run share of the contested cells' episodes reaching the best goal, the difference of means
     (reference minus arm) and one-sided p-values that the reference's runs reach it more often (a
     permutation test of that difference and a Mann-Whitney U test)."""
@@ -945,7 +948,7 @@ def summarize(out_dir: Path, steps: int | None, command: str, tag: str = "") -> 
                 pooled_rows(runs, contested),
                 command,
                 steps,
-                comparison_markdown(comparison_rows(runs, contested))
+                "".join(comparison_markdown(comparison_rows(runs, contested, arm)) for arm in REFERENCE_ARMS)
                 + contested_cell_markdown(runs, contested),
             ),
         )

@@ -176,3 +176,8 @@ def test_comparison_with_the_defaults_matches_scipy():
     table = mazes.comparison_markdown([row]).splitlines()
     assert any(line.startswith("| SAC (gamma 0.997) | 6 / 6 | 1.000 | 0.583 | +0.417 |") for line in table)
     assert mazes.comparison_rows({k: v for k, v in runs.items() if k[1] != "gsac_mass"}, cells) == []
+    # against the other reference arm: the same test from its side
+    runs.update({(maze, "gsac_w01"): ours[maze] for maze in mazes.MAZES})
+    rows = mazes.comparison_rows(runs, cells, reference="gsac_w01", n_resamples=2000)
+    assert [r["algo"] for r in rows] == ["sac_g997", "gsac_mass"] and rows[1]["difference"] == 0.0
+    assert rows[0]["mann_whitney_p"] == pytest.approx(row["mann_whitney_p"])
