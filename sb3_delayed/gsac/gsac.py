@@ -63,29 +63,28 @@ DEFAULT_LAST_LEVEL_MASS_RATIO = 10.0
 def default_delay_weights(gammas: Sequence[float]) -> list[float]:
     """
     GSAC's default ``delay_weights`` for discounts ``gamma_0 .. gamma_D``: ``w_0 = 1``,
-    ``w_D = 10 * prod_{1<=i<=D} (1 - gamma_i)`` (level D's mass ``sum_t w_D Phi_D(t)`` is ten times
-    level 0's), zeros between; ``[1.0]`` for ``D = 0`` (SAC). For ``D = 1`` and gammas 0.99: ``[1, 0.1]``,
-    the criterion ``Phi_0 + 0.1 Phi_1``. The paper's criterion ``L_D`` is the one-hot ``[0, .., 0, 1]``.
+    ``w_D = r * prod_{1<=i<=D} (1 - gamma_i)`` with ``r = DEFAULT_LAST_LEVEL_MASS_RATIO = 10`` (level D's
+    mass ``sum_t w_D Phi_D(t)`` is ten times level 0's), zeros between; ``[1.0]`` for ``D = 0`` (SAC).
+    For ``D = 1`` and gammas 0.99: ``[1, 0.1]``, the criterion ``Phi_0 + 0.1 Phi_1``.
+    The paper's criterion ``L_D`` is the one-hot ``[0, .., 0, 1]``.
 
     :param gammas: The D+1 discounts, each in (0, 1)
     :return: D+1 weights
     """
-    values = check_gammas(gammas)
-    weights = [0.0] * len(values)
+    masses = DelayedDiscount(check_gammas(gammas)).level_masses()
+    weights = [0.0] * len(masses)
     weights[0] = 1.0
-    if len(values) > 1:
-        # level masses m_d = prod_{i<=d} 1/(1-gamma_i): w_D m_D = ratio * m_0; 12 digits so 0.99 gives 0.1
-        last = DEFAULT_LAST_LEVEL_MASS_RATIO * float(np.prod(1.0 - values[1:]))
-        weights[-1] = float(f"{last:.12g}")
+    if len(masses) > 1:
+        # w_D m_D = ratio * m_0 with the level masses m_d; 12 digits so that gammas 0.99 give exactly 0.1
+        weights[-1] = float(f"{DEFAULT_LAST_LEVEL_MASS_RATIO * masses[0] / masses[-1]:.12g}")
     return weights
 
 
-def _check_delay_weights(
-    delay_weights: Sequence[float] | None, delay: int, gammas: Sequence[float]
-) -> list[float]:
+def _check_delay_weights(delay_weights: Sequence[float] | None, gammas: Sequence[float]) -> list[float]:
+    """Validated weights for the (already validated) ``gammas``; None gives ``default_delay_weights``."""
     if delay_weights is None:
         return default_delay_weights(gammas)
-    values = check_weights(delay_weights, delay + 1, name="delay_weights")
+    values = check_weights(delay_weights, len(gammas), name="delay_weights")
     if not np.any(values != 0.0):
         raise ValueError("delay_weights must not be all zero (the actor would have no objective)")
     return values.tolist()
@@ -212,7 +211,7 @@ class GSAC(SAC):
     ):
         self.delay = _check_int(delay, "delay", 0)
         self.gammas = _check_gammas(gammas, gamma, self.delay)
-        self.delay_weights = _check_delay_weights(delay_weights, self.delay, self.gammas)
+        self.delay_weights = _check_delay_weights(delay_weights, self.gammas)
         self.delayed_update_ratio = _check_int(delayed_update_ratio, "delayed_update_ratio", 1)
         if critic_layout not in CRITIC_LAYOUTS:
             raise ValueError(f"critic_layout must be one of {CRITIC_LAYOUTS}, got {critic_layout!r}")
