@@ -6,12 +6,15 @@ Statistics and figures of the MuJoCo benchmark (``benchmarks/mujoco.py``): SAC a
 - Aggregate over envs with rliable at each budget (50k, 100k and every multiple of 100k reached):
   IQM of normalised scores with stratified-bootstrap 95% CIs, and the probability of improvement
   of each GSAC arm over SAC with its CI (``aggregate.png``).
-- ``summary.csv`` (one row per budget x scope x metric x arm) and ``summary.md`` (the same as tables).
+- ``summary.csv`` (one row per budget x scope x metric x arm) and ``summary.md`` (the same as tables);
+  ``normalisers.csv`` (the normalisation of each budget and env).
 
 Normalised score: ``(R - R_random) / (R_best - R_random)`` per env, with ``R_random`` the uniform
 random policy's mean return (``random_scores.csv``, measured by the runner) and ``R_best`` the best
-evaluation mean return reached by any run of any arm in that env (so 1 = best seen in this study).
-The probability of improvement does not depend on this choice (it compares runs within an env).
+evaluation mean return reached by any run of the compared arms in that env up to the budget (so 1 =
+best seen in this study by then; a budget's statistics never change when runs go on past it). The
+values used are written to ``normalisers.csv``. The probability of improvement does not depend on
+this choice (it compares runs within an env).
 
 Example::
 
@@ -81,6 +84,23 @@ def score_at(history: EvalHistory, budget: int) -> float | None:
     return None
 
 
+def truncated(histories: Histories, up_to: int) -> Histories:
+    """The histories without their evaluations past ``up_to`` steps (runs left with none are dropped)."""
+    result: Histories = defaultdict(lambda: defaultdict(dict))
+    for env_id, arms in histories.items():
+        for arm, runs in arms.items():
+            for seed, h in runs.items():
+                keep = [i for i, t in enumerate(h.timesteps) if t <= up_to]
+                if keep:
+                    result[env_id][arm][seed] = EvalHistory(
+                        [h.timesteps[i] for i in keep],
+                        [h.results[i] for i in keep],
+                        [h.ep_lengths[i] for i in keep],
+                        [h.wall_time_s[i] for i in keep],
+                    )
+    return result
+
+
 def default_budgets(histories: Histories) -> list[int]:
     """50k, 100k and every multiple of 100k up to the furthest evaluation."""
     furthest = max(
@@ -90,11 +110,26 @@ def default_budgets(histories: Histories) -> list[int]:
     return [b for b in budgets if b <= furthest]
 
 
-def normalisers(histories: Histories, random_scores: dict[str, float]) -> dict[str, tuple[float, float]]:
-    """Per env ``(R_random, R_best)``; ``R_random`` falls back to the lowest mean return seen."""
+def normalisers(
+    histories: Histories, random_scores: dict[str, float], up_to: int | None = None
+) -> dict[str, tuple[float, float]]:
+    """
+    Per env ``(R_random, R_best)`` from the evaluations at ``up_to`` steps or fewer (all when ``None``);
+    ``R_random`` falls back to the lowest mean return seen.
+    """
     result = {}
     for env_id, arms in histories.items():
-        means = np.concatenate([h.mean_returns() for runs in arms.values() for h in runs.values()])
+        means = np.array(
+            [
+                mean
+                for runs in arms.values()
+                for h in runs.values()
+                for t, mean in zip(h.timesteps, h.mean_returns(), strict=True)
+                if up_to is None or t <= up_to
+            ]
+        )
+        if len(means) == 0:
+            continue  # no evaluation of this env by then: nothing to normalise
         low = random_scores.get(env_id, float(means.min()))
         high = float(means.max())
         if high <= low:
@@ -204,18 +239,20 @@ def stratified_bootstrap_ci(
 def aggregate_rows(
     histories: Histories,
     budgets: list[int],
-    norm: dict[str, tuple[float, float]],
+    norms: dict[int, dict[str, tuple[float, float]]],
     reps: int,
     seed: int = 0,
     baseline: str = BASELINE,
 ) -> list[dict]:
     """rliable IQM per arm and probability of improvement of each other arm over ``baseline`` (SAC by
-    default), at each budget."""
+    default), at each budget, normalised with that budget's ``norms[budget]``."""
     from rliable import metrics
 
     rows = []
     arms = sorted({arm for env_arms in histories.values() for arm in env_arms})
     for budget in budgets:
+        norm = norms[budget]
+
         # envs in which every named arm has at least one run at this budget
         def envs_with(arm_names: list[str], budget: int = budget) -> list[str]:
             return sorted(
@@ -359,6 +396,17 @@ def write_summary(rows: list[dict], path: Path) -> None:
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
+def write_normalisers(norms: dict[int, dict[str, tuple[float, float]]], path: Path) -> None:
+    """``normalisers.csv``: the ``R_random`` and ``R_best`` of every budget and env."""
+    lines = ["budget,env_id,r_random,r_best"]
+    lines += [
+        f"{budget},{env_id},{low:.6g},{high:.6g}"
+        for budget, per_env in sorted(norms.items())
+        for env_id, (low, high) in sorted(per_env.items())
+    ]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
 def format_steps(steps: int) -> str:
     """``50000 -> '50k'``, ``1500 -> '1500'``."""
     return f"{steps // 1000}k" if steps % 1000 == 0 and steps >= 1000 else str(steps)
@@ -403,11 +451,12 @@ def make_report(
     out_dir: str | Path | None = None,
 ) -> list[dict]:
     """
-    Compute every statistic and write ``curves.png``, ``aggregate.png``, ``summary.csv`` and
-    ``summary.md`` into ``out_dir``.
+    Compute every statistic and write ``curves.png``, ``aggregate.png``, ``summary.csv``,
+    ``normalisers.csv`` and ``summary.md`` into ``out_dir``.
 
     :param results_dir: the runner's results folder
-    :param budgets: budgets (steps) of the summary; default 50k, 100k and every multiple of 100k reached
+    :param budgets: budgets (steps) of the summary, the curves stopping at the last; default 50k, 100k and
+        every multiple of 100k reached
     :param reps: bootstrap resamples
     :param baseline: the arm the probability of improvement is over
     :param arms: the arms compared (default: every arm of the folder); the normalisation's best score is
@@ -428,15 +477,23 @@ def make_report(
         raise ValueError(f"baseline {baseline!r} is not among the arms compared {arms}")
     out_dir = Path(out_dir) if out_dir is not None else results_dir
     out_dir.mkdir(parents=True, exist_ok=True)
-    budgets = sorted(budgets) if budgets else default_budgets(histories)
-    norm = normalisers(histories, load_random_scores(results_dir))
+    if budgets:  # the figures stop at the last budget asked for, as the statistics do
+        budgets = sorted(budgets)
+        histories = truncated(histories, budgets[-1])
+        if not histories:
+            raise ValueError(f"no evaluation in {results_dir} at or before {budgets[-1]} steps")
+    else:
+        budgets = default_budgets(histories)
+    random_scores = load_random_scores(results_dir)
+    norms = {budget: normalisers(histories, random_scores, up_to=budget) for budget in budgets}
     rows = per_env_rows(histories, budgets, reps)
-    rows += aggregate_rows(histories, budgets, norm, reps, baseline=baseline)
+    rows += aggregate_rows(histories, budgets, norms, reps, baseline=baseline)
     plot_curves(histories, out_dir / "curves.png", reps)
     aggregates = [r for r in rows if not r["metric"].startswith("mean_return")]
     if aggregates:
         plot_aggregate(aggregates, out_dir / "aggregate.png", baseline)
     write_summary(rows, out_dir / "summary.csv")
+    write_normalisers(norms, out_dir / "normalisers.csv")
     atomic_write_text(out_dir / "summary.md", summary_markdown(rows))
     return rows
 

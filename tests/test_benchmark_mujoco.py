@@ -349,11 +349,22 @@ def test_report_statistics_match_an_independent_computation(tmp_path: Path):
     per_seed = [np.mean([truth[("EnvA-v0", "sac", s, 5_000 * k)] for k in range(1, 11)]) for s in range(4)]
     assert r["n_seeds"] == 4 and r["value"] == pytest.approx(np.mean(per_seed))
 
-    # normalisation: random score -> 0 (EnvA from the file, EnvB the lowest mean seen), best mean seen -> 1
-    def normalised(env_id, arm, seed, t):
-        means = [v for (e, *_), v in truth.items() if e == env_id]
-        low = -50.0 if env_id == "EnvA-v0" else min(means)
-        return (truth[(env_id, arm, seed, t)] - low) / (max(means) - low)
+    # normalisation: random score -> 0 (EnvA from the file, EnvB the lowest mean seen), best mean seen by
+    # the budget -> 1
+    def bounds(env_id, budget):
+        means = [v for (e, _, _, t), v in truth.items() if e == env_id and t <= budget]
+        return (-50.0 if env_id == "EnvA-v0" else min(means)), max(means)
+
+    def normalised(env_id, arm, seed, budget):
+        low, high = bounds(env_id, budget)
+        return (truth[(env_id, arm, seed, budget)] - low) / (high - low)
+
+    written = np.genfromtxt(
+        tmp_path / "normalisers.csv", delimiter=",", names=True, dtype=None, encoding=None
+    )
+    assert len(written) == 4
+    for budget, env_id, low, high in written:
+        assert (low, high) == pytest.approx(bounds(env_id, budget), rel=1e-5)
 
     for budget, n_runs in ((50_000, 3), (100_000, 2)):  # common number of runs across the two envs
         scores = {
@@ -364,7 +375,8 @@ def test_report_statistics_match_an_independent_computation(tmp_path: Path):
         }
         iqm = row(budget, "EnvA-v0+EnvB-v0", "iqm_normalised", "gsac_d1")
         assert iqm["n_seeds"] == n_runs
-        assert iqm["value"] == pytest.approx(stats.trim_mean(scores["gsac_d1"].ravel(), 0.25))
+        # (rel: the CSV keeps 6 significant digits of each return)
+        assert iqm["value"] == pytest.approx(stats.trim_mean(scores["gsac_d1"].ravel(), 0.25), rel=1e-5)
         assert iqm["ci_low"] <= iqm["value"] <= iqm["ci_high"]
         # probability of improvement: P(X > Y) + P(X = Y) / 2 over run pairs, averaged over envs
         x, y = scores["gsac_d1"], scores["sac"]
@@ -375,6 +387,32 @@ def test_report_statistics_match_an_independent_computation(tmp_path: Path):
         poi = row(budget, "EnvA-v0+EnvB-v0", "prob_improvement_over_sac", "gsac_d1")
         assert poi["value"] == pytest.approx(np.mean(pairs))
         assert 0.0 <= poi["ci_low"] <= poi["value"] <= poi["ci_high"] <= 1.0
+
+
+def test_a_budgets_statistics_do_not_change_when_runs_go_on_past_it(tmp_path: Path):
+    _synthetic_results(tmp_path)
+    before = report.make_report(tmp_path, budgets=[50_000], reps=200)
+    # seed 0 of EnvA's gsac_d1 goes on to 150k with returns far above everything seen by 50k
+    path = _common.run_dir(tmp_path, "EnvA-v0", "gsac_d1", 0) / "evaluations.csv"
+    history = _common.EvalHistory.load_csv(path)
+    for t in (105_000, 150_000):
+        history.timesteps.append(t)
+        history.results.append([1e4, 1e4, 1e4])
+        history.ep_lengths.append([1000] * 3)
+        history.wall_time_s.append(t / 50.0)
+    history.save_csv(path)
+    after = report.make_report(tmp_path, budgets=[50_000, 150_000], reps=200)
+    assert [r for r in after if r["budget"] == 50_000] == before
+    assert report.make_report(tmp_path, budgets=[50_000], reps=200) == before
+    short = report.truncated(report.load_histories(tmp_path), 50_000)  # what the 50k figure shows
+    assert (
+        max(h.timesteps[-1] for arms in short.values() for runs in arms.values() for h in runs.values())
+        == 50_000
+    )
+    with pytest.raises(ValueError, match="at or before 1000 steps"):
+        report.make_report(tmp_path, budgets=[1_000], reps=10)
+    (iqm,) = [r for r in after if r["budget"] == 150_000 and r["metric"] == "iqm_normalised"]
+    assert iqm["scope"] == "EnvA-v0" and iqm["n_seeds"] == 1 and iqm["value"] == pytest.approx(1.0)
 
 
 def test_report_compares_iqms_on_the_envs_every_arm_reached(tmp_path: Path):
