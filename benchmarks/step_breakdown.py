@@ -41,15 +41,22 @@ from torch.utils.flop_counter import FlopCounterMode  # noqa: E402
 from sb3_delayed import GSAC  # noqa: E402
 from sb3_delayed.gsac.fast import matmul_precision  # noqa: E402
 
+# the delay arms time the paper's one-hot criterion Phi_1, GSAC's default when they were measured; the
+# default Phi_0 + 0.1 Phi_1 also evaluates level 0's twins in the actor's pass
+PHI_1 = [0.0, 1.0]
 ARMS: dict[str, dict | None] = {
     "SAC": None,
     "GSAC d0 reference": dict(delay=0, fast_update=False),
     "GSAC d0": dict(delay=0),
-    "GSAC d1 shared": dict(delay=1, critic_layout="shared"),
-    "GSAC d1 separate": dict(delay=1, critic_layout="separate"),
+    "GSAC d1 shared": dict(delay=1, delay_weights=PHI_1, critic_layout="shared"),
+    "GSAC d1 separate": dict(delay=1, delay_weights=PHI_1, critic_layout="separate"),
     "GSAC d0 bf16": dict(delay=0, matmul_precision="bf16"),
-    "GSAC d1 shared bf16": dict(delay=1, critic_layout="shared", matmul_precision="bf16"),
-    "GSAC d1 separate bf16": dict(delay=1, critic_layout="separate", matmul_precision="bf16"),
+    "GSAC d1 shared bf16": dict(
+        delay=1, delay_weights=PHI_1, critic_layout="shared", matmul_precision="bf16"
+    ),
+    "GSAC d1 separate bf16": dict(
+        delay=1, delay_weights=PHI_1, critic_layout="separate", matmul_precision="bf16"
+    ),
 }
 GEMM_OPS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm")
 

@@ -54,6 +54,10 @@ HAVE_SBX = all(importlib.util.find_spec(module) is not None for module in ("jax"
 # much of a ratio these generic options explain (the targets are against stock SAC). "bf16": float32
 # matrix products of bfloat16-rounded inputs inside train() (GSAC's matmul_precision="bf16"), given to
 # SAC as well ("SAC fused FTZ bf16") for the same reason.
+
+# the delay arms time the paper's one-hot criterion Phi_D, GSAC's default when they were measured; the
+# default Phi_0 + 0.1 Phi_1 also evaluates level 0's twins in the actor's pass
+PHI_1, PHI_2 = [0.0, 1.0], [0.0, 0.0, 1.0]
 ALGORITHMS: dict[str, dict | None] = {
     "SAC": None,
     "SAC fused": None,
@@ -61,13 +65,17 @@ ALGORITHMS: dict[str, dict | None] = {
     "SAC fused FTZ bf16": None,
     "SBX SAC": None,
     "GSAC d0": dict(delay=0),
-    "GSAC d1 separate": dict(delay=1, critic_layout="separate"),
-    "GSAC d1 shared": dict(delay=1, critic_layout="shared"),
-    "GSAC d2 separate": dict(delay=2, critic_layout="separate"),
-    "GSAC d2 shared": dict(delay=2, critic_layout="shared"),
+    "GSAC d1 separate": dict(delay=1, delay_weights=PHI_1, critic_layout="separate"),
+    "GSAC d1 shared": dict(delay=1, delay_weights=PHI_1, critic_layout="shared"),
+    "GSAC d2 separate": dict(delay=2, delay_weights=PHI_2, critic_layout="separate"),
+    "GSAC d2 shared": dict(delay=2, delay_weights=PHI_2, critic_layout="shared"),
     "GSAC d0 bf16": dict(delay=0, matmul_precision="bf16"),
-    "GSAC d1 separate bf16": dict(delay=1, critic_layout="separate", matmul_precision="bf16"),
-    "GSAC d1 shared bf16": dict(delay=1, critic_layout="shared", matmul_precision="bf16"),
+    "GSAC d1 separate bf16": dict(
+        delay=1, delay_weights=PHI_1, critic_layout="separate", matmul_precision="bf16"
+    ),
+    "GSAC d1 shared bf16": dict(
+        delay=1, delay_weights=PHI_1, critic_layout="shared", matmul_precision="bf16"
+    ),
 }
 TARGETS = {"GSAC d0": 1.5, "GSAC d1 shared": 1.3, "GSAC d1 separate": 1.0}
 TARGETS.update({f"{name} bf16": target for name, target in TARGETS.items()})

@@ -1,7 +1,8 @@
 # GSAC hyperparameters for rl_zoo3 (sb3-delayed train --algo gsac).
 #
 # sac.yml and gsac.yml hold the same entries and differ only by the delay keys of gsac
-# (delay, gammas; D = 1 with gamma_0 = gamma_1 = 0.99 as in the paper's continuous-control table):
+# (delay, gammas, and entropy_scale in the maze entries; D = 1 with gamma_0 = gamma_1 = 0.99 as in the
+# paper's continuous-control table):
 # edit both files together to keep the comparison fair. No entry names delay_weights: GSAC's default
 # criterion applies (Phi_0 + 0.1 Phi_1 for these gammas, sb3_delayed.gsac.default_delay_weights);
 # the paper's Phi_1 is the paper preset (--conf-file paper).

@@ -1,7 +1,8 @@
 # SAC hyperparameters for rl_zoo3 (sb3-delayed train --algo sac).
 #
 # sac.yml and gsac.yml hold the same entries and differ only by the delay keys of gsac
-# (delay, gammas; D = 1 with gamma_0 = gamma_1 = 0.99 as in the paper's continuous-control table):
+# (delay, gammas, and entropy_scale in the maze entries; D = 1 with gamma_0 = gamma_1 = 0.99 as in the
+# paper's continuous-control table):
 # edit both files together to keep the comparison fair.
 # MuJoCo entries are rl_zoo3's tuned SAC settings (its hyperparams/sac.yml, v4 entries) on the v5 tasks.
 
