@@ -155,7 +155,8 @@ def test_demo_trains_evaluates_solves_and_plots(tmp_path, capsys):
     assert delayed.success_rate > geometric.success_rate  # the delayed criterion crosses the penalty zone
     summary = (tmp_path / "demo" / "summary.txt").read_text()
     assert f"D = 5: success rate {delayed.success_rate:.4f}" in summary and "wall time" in summary
-    assert f"GSAC (D = 1, gammas = [0.99, 0.99]) on {ENV}, 150 steps, seed 0" in summary
+    gsac_text = "GSAC (D = 1, gammas = [0.99, 0.99], delay_weights = [1.0, 0.1])"  # the default criterion
+    assert f"{gsac_text} on {ENV}, 150 steps, seed 0" in summary
     assert f"episodes {result.mean_return:.1f} +/- {result.std_return:.1f}" in summary
     assert f"SAC on {ENV}, 150 steps, seed 0" in summary
     assert f"episodes {result.sac_mean_return:.1f} +/- {result.sac_std_return:.1f}" in summary

@@ -282,7 +282,11 @@ def run_demo(
         mean, std, random_mean = evaluate_pendulum(save_paths[algo], eval_episodes, seed=seed + 1, algo=algo)
         returns[algo] = (mean, std)
         if algo == "gsac":
-            discount_text = f"D = {manager.saved_config['delay']}, gammas = {manager.saved_config['gammas']}"
+            from sb3_delayed.gsac import default_delay_weights
+
+            config = manager.saved_config
+            weights = config.get("delay_weights") or default_delay_weights(config["gammas"])
+            discount_text = f"D = {config['delay']}, gammas = {config['gammas']}, delay_weights = {weights}"
     for algo in ALGOS:
         mean, std = returns[algo]
         print(
