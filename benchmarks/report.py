@@ -110,26 +110,11 @@ def default_budgets(histories: Histories) -> list[int]:
     return [b for b in budgets if b <= furthest]
 
 
-def normalisers(
-    histories: Histories, random_scores: dict[str, float], up_to: int | None = None
-) -> dict[str, tuple[float, float]]:
-    """
-    Per env ``(R_random, R_best)`` from the evaluations at ``up_to`` steps or fewer (all when ``None``);
-    ``R_random`` falls back to the lowest mean return seen.
-    """
+def normalisers(histories: Histories, random_scores: dict[str, float]) -> dict[str, tuple[float, float]]:
+    """Per env ``(R_random, R_best)``; ``R_random`` falls back to the lowest mean return seen."""
     result = {}
     for env_id, arms in histories.items():
-        means = np.array(
-            [
-                mean
-                for runs in arms.values()
-                for h in runs.values()
-                for t, mean in zip(h.timesteps, h.mean_returns(), strict=True)
-                if up_to is None or t <= up_to
-            ]
-        )
-        if len(means) == 0:
-            continue  # no evaluation of this env by then: nothing to normalise
+        means = np.concatenate([h.mean_returns() for runs in arms.values() for h in runs.values()])
         low = random_scores.get(env_id, float(means.min()))
         high = float(means.max())
         if high <= low:
@@ -485,7 +470,7 @@ def make_report(
     else:
         budgets = default_budgets(histories)
     random_scores = load_random_scores(results_dir)
-    norms = {budget: normalisers(histories, random_scores, up_to=budget) for budget in budgets}
+    norms = {budget: normalisers(truncated(histories, budget), random_scores) for budget in budgets}
     rows = per_env_rows(histories, budgets, reps)
     rows += aggregate_rows(histories, budgets, norms, reps, baseline=baseline)
     plot_curves(histories, out_dir / "curves.png", reps)
