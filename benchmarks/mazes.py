@@ -62,7 +62,7 @@ from benchmarks._common import (  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
 from sb3_delayed.evaluation import GOALS, PerCellEvaluation, evaluate_per_cell, plot_per_cell  # noqa: E402
-from sb3_delayed.gsac.fast import denormals_flushed  # noqa: E402
+from sb3_delayed.gsac.precision import denormals_flushed  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 MAZES = {"SMaze": "sb3_delayed/SMaze-v0", "UMaze": "sb3_delayed/UMaze-v0"}

@@ -39,7 +39,7 @@ from torch.profiler import ProfilerActivity, profile  # noqa: E402
 from torch.utils.flop_counter import FlopCounterMode  # noqa: E402
 
 from sb3_delayed import GSAC  # noqa: E402
-from sb3_delayed.gsac.fast import matmul_precision  # noqa: E402
+from sb3_delayed.gsac.precision import matmul_precision  # noqa: E402
 
 # the delay arms time the paper's one-hot criterion Phi_1, GSAC's default when they were measured; the
 # default Phi_0 + 0.1 Phi_1 also evaluates level 0's twins in the actor's pass

@@ -42,7 +42,7 @@ from stable_baselines3 import SAC  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from sb3_delayed import GSAC  # noqa: E402
-from sb3_delayed.gsac.fast import denormals_flushed, matmul_precision  # noqa: E402
+from sb3_delayed.gsac.precision import denormals_flushed, matmul_precision  # noqa: E402
 
 # one XLA CPU thread (must be set before jax is imported, which happens only for the SBX arm, so
 # that the other arms' processes do not carry JAX's memory)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from sb3_delayed.gsac.fast import cpu_supports_bf16
+from sb3_delayed.gsac.precision import cpu_supports_bf16
 
 SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "throughput.py"
 

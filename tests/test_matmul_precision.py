@@ -7,8 +7,8 @@ import pytest
 import torch as th
 
 from sb3_delayed import GSAC
-from sb3_delayed.gsac import fast
-from sb3_delayed.gsac.fast import check_matmul_precision, cpu_supports_bf16, matmul_precision
+from sb3_delayed.gsac import precision as float_modes
+from sb3_delayed.gsac.precision import check_matmul_precision, cpu_supports_bf16, matmul_precision
 
 NET = {"net_arch": [64, 64]}
 needs_bf16 = pytest.mark.skipif(not cpu_supports_bf16(), reason="this CPU has no bfloat16 instructions")
@@ -25,16 +25,70 @@ def test_bad_matmul_precision(value):
 
 
 def test_bf16_needs_a_cpu_with_bf16(monkeypatch):
-    monkeypatch.setattr(fast, "cpu_supports_bf16", lambda: False)
+    monkeypatch.setattr(float_modes, "cpu_supports_bf16", lambda: False)
     with pytest.raises(ValueError, match="bfloat16 instructions"):
         GSAC("MlpPolicy", "Pendulum-v1", matmul_precision="bf16")
     assert check_matmul_precision("ieee", "cpu") == "ieee"
     assert check_matmul_precision(None, "cpu") is None
 
 
+@pytest.fixture
+def fresh_probe():
+    """``cpu_supports_bf16`` measured anew inside the test, and again after it (its answer is cached)."""
+    float_modes.cpu_supports_bf16.cache_clear()
+    yield
+    float_modes.cpu_supports_bf16.cache_clear()
+
+
+@pytest.mark.parametrize(
+    "onednn_reports, products_round, supported",
+    [(True, True, True), (True, False, False), (False, True, False), (False, False, False)],
+)
+def test_bf16_is_decided_by_the_products_effect(
+    onednn_reports, products_round, supported, monkeypatch, fresh_probe
+):
+    # oneDNN reporting bf16 (AVX-512F can convert) is not enough: the product must be a bf16 product
+    monkeypatch.setattr(float_modes, "_mkldnn_reports_bf16", lambda: onednn_reports)
+    monkeypatch.setattr(float_modes, "_bf16_products_round", lambda: products_round)
+    assert float_modes.cpu_supports_bf16() is supported
+    if supported:
+        assert check_matmul_precision("bf16", "cpu") == "bf16"
+    else:
+        with pytest.raises(ValueError, match="bfloat16 instructions .*AVX512-BF16 or AMX"):
+            check_matmul_precision("bf16", "cpu")
+        with pytest.raises(ValueError, match="bfloat16 instructions"):
+            GSAC("MlpPolicy", "Pendulum-v1", policy_kwargs=NET, matmul_precision="bf16")
+
+
+def test_the_refusal_names_the_missing_instructions(monkeypatch, fresh_probe):
+    monkeypatch.setattr(float_modes, "_mkldnn_reports_bf16", lambda: True)
+    monkeypatch.setattr(float_modes, "_bf16_products_round", lambda: False)
+    monkeypatch.setattr(float_modes, "cpu_flags", lambda: frozenset({"avx2", "avx512f"}))
+    with pytest.raises(ValueError, match="neither avx512_bf16 nor amx_bf16"):
+        check_matmul_precision("bf16", "cpu")
+
+
+def test_the_real_probe_agrees_with_a_product_on_this_machine(fresh_probe):
+    generator = th.Generator().manual_seed(1)
+    a, b = th.randn(128, 256, generator=generator), th.randn(256, 96, generator=generator)
+    th.backends.mkldnn.matmul.fp32_precision = "bf16"
+    try:
+        under_bf16 = a @ b
+    finally:
+        th.backends.mkldnn.matmul.fp32_precision = "none"
+    assert cpu_supports_bf16() == (not th.equal(under_bf16, a @ b))
+    assert cpu_precision() == "none"  # the probe restores the setting
+
+
+def test_cpu_flags_are_read_once_and_are_strings():
+    flags = float_modes.cpu_flags()
+    assert isinstance(flags, frozenset) and all(isinstance(flag, str) for flag in flags)
+    assert float_modes.cpu_flags() is flags
+
+
 @pytest.mark.parametrize("precision, seen_inside", [("bf16", "bf16"), ("ieee", "ieee"), (None, "none")])
 def test_train_sets_the_precision_and_restores_it(precision, seen_inside, monkeypatch):
-    monkeypatch.setattr(fast, "cpu_supports_bf16", lambda: True)  # the flag itself exists on every CPU
+    monkeypatch.setattr(float_modes, "cpu_supports_bf16", lambda: True)  # the flag itself exists on every CPU
     model = GSAC(
         "MlpPolicy", "Pendulum-v1", delay=1, learning_starts=50, batch_size=32, policy_kwargs=NET,
         matmul_precision=precision,
@@ -105,18 +159,18 @@ def test_a_bf16_update_is_close_to_the_float32_update():
 
 
 def test_matmul_precision_is_saved(tmp_path, monkeypatch):
-    monkeypatch.setattr(fast, "cpu_supports_bf16", lambda: True)
+    monkeypatch.setattr(float_modes, "cpu_supports_bf16", lambda: True)
     model = GSAC("MlpPolicy", "Pendulum-v1", delay=1, policy_kwargs=NET, matmul_precision="bf16")
     model.save(tmp_path / "model.zip")
     assert GSAC.load(tmp_path / "model.zip").matmul_precision == "bf16"
 
 
 def test_loading_on_a_cpu_without_bf16_is_refused(tmp_path, monkeypatch):
-    monkeypatch.setattr(fast, "cpu_supports_bf16", lambda: True)
+    monkeypatch.setattr(float_modes, "cpu_supports_bf16", lambda: True)
     GSAC("MlpPolicy", "Pendulum-v1", delay=1, policy_kwargs=NET, matmul_precision="bf16").save(
         tmp_path / "m.zip"
     )
-    monkeypatch.setattr(fast, "cpu_supports_bf16", lambda: False)
+    monkeypatch.setattr(float_modes, "cpu_supports_bf16", lambda: False)
     with pytest.raises(ValueError, match="bfloat16 instructions"):
         GSAC.load(tmp_path / "m.zip")
     # the way out: load it with another precision

@@ -202,6 +202,27 @@ class VectorizedCritic(BaseModel):
         last, column = self.layers[-1], (Ellipsis, slice(level, level + 1))
         return [(last.weight, column), (last.bias, column)]
 
+    def snapshot_levels(
+        self, levels: list[int], optimizer: th.optim.Optimizer | None = None
+    ) -> list[tuple[th.Tensor, tuple, th.Tensor]]:
+        """Copies of the entries of ``levels`` (parameters and, with ``optimizer``, their per-entry optimizer
+        state such as Adam's moments) for ``restore``: how a level is kept out of an update."""
+        saved = []
+        for level in levels:
+            for param, index in self.level_slices(level):
+                tensors = [param.data]
+                if optimizer is not None:
+                    state = optimizer.state.get(param, {})
+                    tensors += [m for m in state.values() if th.is_tensor(m) and m.shape == param.shape]
+                saved += [(tensor, index, tensor[index].clone()) for tensor in tensors]
+        return saved
+
+    @staticmethod
+    def restore(saved: list[tuple[th.Tensor, tuple, th.Tensor]]) -> None:
+        """Write back what ``snapshot_levels`` copied."""
+        for tensor, index, value in saved:
+            tensor[index] = value
+
     @th.no_grad()
     def load_continuous_critic(self, critic: ContinuousCritic, level: int = 0) -> None:
         """Copy the twin Q-networks of an SB3 ``ContinuousCritic`` (e.g. a trained SAC's) into ``level``.

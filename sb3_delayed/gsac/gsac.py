@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import numbers
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, ClassVar, TypeVar
@@ -16,87 +15,31 @@ from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import polyak_update
 
-from sb3_delayed.discount import DelayedDiscount, check_gammas, check_weights
+from sb3_delayed.discount import DelayedDiscount
 from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer
 from sb3_delayed.gsac.critics import CRITIC_LAYOUTS, VectorizedCritic
-from sb3_delayed.gsac.fast import (
-    ForeachPolyak,
-    TensorReplaySampler,
-    check_matmul_precision,
-    denormals_flushed,
-    matmul_precision,
-    squashed_gaussian,
+from sb3_delayed.gsac.options import (
+    _DEFAULT_GAMMA,
+    ENTROPY_SCALES,
+    UnsupportedSpaceError,
+    check_bool,
+    check_choice,
+    check_delay_weights,
+    check_int,
+    check_level_gammas,
+    default_delay_weights,
 )
 from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
+from sb3_delayed.gsac.precision import check_matmul_precision, denormals_flushed, matmul_precision
+from sb3_delayed.gsac.update_ops import ForeachPolyak, TensorReplaySampler, squashed_gaussian
+
+__all__ = ["GSAC", "ENTROPY_SCALES", "UnsupportedSpaceError", "default_delay_weights"]
 
 SelfGSAC = TypeVar("SelfGSAC", bound="GSAC")
-
-_DEFAULT_GAMMA = 0.99
-
-
-def _check_int(value: Any, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    if int(value) < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    return int(value)
-
-
-def _check_gammas(gammas: Sequence[float] | None, gamma: float, delay: int) -> list[float]:
-    if gammas is None:
-        return check_gammas([gamma], name="gamma").tolist() * (delay + 1)
-    values = check_gammas(gammas, n_levels=delay + 1)
-    if gamma != _DEFAULT_GAMMA and gamma != values[0]:
-        raise ValueError(f"gamma ({gamma}) must be left at its default or equal gammas[0] ({values[0]})")
-    return values.tolist()
-
-
-#: In GSAC's default criterion ``Phi_0 + w_D Phi_D`` the last level carries this many times level 0's
-#: discount mass: the current step keeps a weight of order ``1 / (1 + ratio)`` of SAC's (measured on the
-#: five MuJoCo tasks, where the paper's one-hot ``Phi_D`` lets the action's own cost go unseen).
-DEFAULT_LAST_LEVEL_MASS_RATIO = 10.0
-
-
-def default_delay_weights(gammas: Sequence[float]) -> list[float]:
-    """
-    GSAC's default ``delay_weights`` for discounts ``gamma_0 .. gamma_D``: ``w_0 = 1``,
-    ``w_D = r * prod_{1<=i<=D} (1 - gamma_i)`` with ``r = DEFAULT_LAST_LEVEL_MASS_RATIO = 10`` (level D's
-    mass ``sum_t w_D Phi_D(t)`` is ten times level 0's), zeros between; ``[1.0]`` for ``D = 0`` (SAC).
-    For ``D = 1`` and gammas 0.99: ``[1, 0.1]``, the criterion ``Phi_0 + 0.1 Phi_1``.
-    The paper's criterion ``L_D`` is the one-hot ``[0, .., 0, 1]``.
-
-    :param gammas: The D+1 discounts, each in (0, 1)
-    :return: D+1 weights
-    """
-    masses = DelayedDiscount(check_gammas(gammas)).level_masses()
-    weights = [0.0] * len(masses)
-    weights[0] = 1.0
-    if len(masses) > 1:
-        # w_D m_D = ratio * m_0 with the level masses m_d; 12 digits so that gammas 0.99 give exactly 0.1
-        weights[-1] = float(f"{DEFAULT_LAST_LEVEL_MASS_RATIO * masses[0] / masses[-1]:.12g}")
-    return weights
-
-
-def _check_delay_weights(delay_weights: Sequence[float] | None, gammas: Sequence[float]) -> list[float]:
-    """Validated weights for the (already validated) ``gammas``; None gives ``default_delay_weights``."""
-    if delay_weights is None:
-        return default_delay_weights(gammas)
-    values = check_weights(delay_weights, len(gammas), name="delay_weights")
-    if not np.any(values != 0.0):
-        raise ValueError("delay_weights must not be all zero (the actor would have no objective)")
-    return values.tolist()
-
-
-class UnsupportedSpaceError(ValueError, AssertionError):
-    """An action space GSAC cannot use. Both a ``ValueError`` (with a clear message) and the
-    ``AssertionError`` that SB3's ``SAC`` raises, so callers written for either catch it."""
-
-
-#: Weight of the actor's entropy term: per step of reward (the paper) or per unit of criterion mass.
-ENTROPY_SCALES = ("step", "mass")
 
 
 class GSAC(SAC):
@@ -134,13 +77,10 @@ class GSAC(SAC):
         one step of reward, so the actor's temperature relative to the values falls by ``1 / (1 - gamma_d)``
         per level (a learnt ``alpha`` then settles about ``M`` times higher and the targets charge that much
         more entropy). The critics' targets are the same for both. ``delay=0``: no difference.
-    :param fast_update: Run the update of ``train`` with less work per step (replay batches gathered from
-        tensor views of the buffer, the tanh-Gaussian sample and log-probability without distribution
-        objects, the temperature's gradient without autograd, one ``_foreach`` Polyak update, losses logged
-        as tensors); the same losses and updated weights as the straightforward step (``False``, kept as the
-        reference: ``_train_reference``). gSDE always takes the reference step.
-    :param compile_update: ``torch.compile`` the update's loss computations (forward and backward; needs a
-        C++ compiler; the first steps compile). Only with ``fast_update``.
+    :param compile_update: ``torch.compile`` the update's four computations (the actor's samples, the targets,
+        the critic losses, the actor loss; forward and backward; needs a C++ compiler; the first steps
+        compile). SB3's tanh-Gaussian actor only (not gSDE).
+    :param fast_update: Deprecated, no effect: GSAC has one update (the former fast step).
     :param flush_denormals: Run ``train`` with denormal floats (below 1.2e-38 in magnitude) flushed to zero
         (``torch.set_flush_denormal``; the caller's setting is restored after every call). Adam's first
         moments of units whose gradient is exactly zero (dead ReLUs) decay through the denormal range, where
@@ -178,7 +118,6 @@ class GSAC(SAC):
         critic_layout: str = "separate",
         normalize_levels: bool = True,
         entropy_scale: str = "mass",
-        fast_update: bool = True,
         compile_update: bool = False,
         flush_denormals: bool = True,
         matmul_precision: str | None = None,
@@ -207,32 +146,24 @@ class GSAC(SAC):
         verbose: int = 0,
         seed: int | None = None,
         device: th.device | str = "auto",
+        fast_update: bool | None = None,
         _init_setup_model: bool = True,
     ):
-        self.delay = _check_int(delay, "delay", 0)
-        self.gammas = _check_gammas(gammas, gamma, self.delay)
-        self.delay_weights = _check_delay_weights(delay_weights, self.gammas)
-        self.delayed_update_ratio = _check_int(delayed_update_ratio, "delayed_update_ratio", 1)
-        if critic_layout not in CRITIC_LAYOUTS:
-            raise ValueError(f"critic_layout must be one of {CRITIC_LAYOUTS}, got {critic_layout!r}")
-        self.critic_layout = critic_layout
-        if not isinstance(normalize_levels, (bool, np.bool_)):
-            raise ValueError(f"normalize_levels must be a bool, got {normalize_levels!r}")
-        self.normalize_levels = bool(normalize_levels)
-        if entropy_scale not in ENTROPY_SCALES:
-            raise ValueError(f"entropy_scale must be one of {ENTROPY_SCALES}, got {entropy_scale!r}")
-        self.entropy_scale = entropy_scale
-        switches = {"fast_update": fast_update, "compile_update": compile_update}
-        switches["flush_denormals"] = flush_denormals
-        for name, value in switches.items():
-            if not isinstance(value, (bool, np.bool_)):
-                raise ValueError(f"{name} must be a bool, got {value!r}")
-        if compile_update and not fast_update:
-            raise ValueError("compile_update=True needs fast_update=True (it compiles the fast step)")
-        self.fast_update = bool(fast_update)
-        self.compile_update = bool(compile_update)
-        self.flush_denormals = bool(flush_denormals)
-        _check_int(n_steps, "n_steps", 1)
+        self.delay = check_int(delay, "delay", 0)
+        self.gammas = check_level_gammas(gammas, gamma, self.delay)
+        self.delay_weights = check_delay_weights(delay_weights, self.gammas)
+        self.delayed_update_ratio = check_int(delayed_update_ratio, "delayed_update_ratio", 1)
+        self.critic_layout = check_choice(critic_layout, "critic_layout", CRITIC_LAYOUTS)
+        self.normalize_levels = check_bool(normalize_levels, "normalize_levels")
+        self.entropy_scale = check_choice(entropy_scale, "entropy_scale", ENTROPY_SCALES)
+        self.compile_update = check_bool(compile_update, "compile_update")
+        self.flush_denormals = check_bool(flush_denormals, "flush_denormals")
+        if fast_update is not None:
+            check_bool(fast_update, "fast_update")
+            warnings.warn(
+                "GSAC's fast_update is deprecated and has no effect: GSAC has one update", FutureWarning
+            )
+        check_int(n_steps, "n_steps", 1)
         try:
             super().__init__(
                 policy,
@@ -266,8 +197,8 @@ class GSAC(SAC):
             )
         except AssertionError as error:
             action_space = getattr(self, "action_space", None)
-            if action_space is not None and not isinstance(action_space, spaces.Box):
-                message = f"GSAC needs a Box action space (env), got {action_space}"
+            if not isinstance(action_space, spaces.Box) or not action_space.is_bounded():
+                message = f"GSAC needs a Box action space with finite bounds (SAC's), got {action_space}"
                 raise UnsupportedSpaceError(message) from error
             raise
         self.matmul_precision = check_matmul_precision(matmul_precision, self.device)
@@ -304,6 +235,10 @@ class GSAC(SAC):
                 warnings.filterwarnings("ignore", message=r".*is ignored because a custom `replay_buffer_cl")
             super()._setup_model()
 
+        if self.compile_update and (
+            self.use_sde or not isinstance(self.actor.action_dist, SquashedDiagGaussianDistribution)
+        ):
+            raise ValueError("compile_update=True needs SB3's tanh-Gaussian actor (not gSDE)")
         # again here: a loaded model may run on another device or CPU than the one it was saved from
         self.matmul_precision = check_matmul_precision(getattr(self, "matmul_precision", None), self.device)
         self.discount = DelayedDiscount(self.gammas, self.delay_weights)
@@ -331,6 +266,10 @@ class GSAC(SAC):
         of the given levels (all by default) in reward units; ``scale`` is 1, or 1/M for ``"mass"``."""
         weights = self._delay_weights if levels is None else self._delay_weights[levels]
         return weights @ level_values * self._actor_value_scale
+
+    def level_values(self, observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """``min_j Q_{d,j}(s, a)`` of every level in reward units, ``(D+1, B)`` (critic, not its target)."""
+        return self.critic(observations, actions).min(dim=1).values / self._level_scales[:, None]
 
     def _level_terms(self, replay_data: Any) -> tuple[th.Tensor, th.Tensor]:
         """Per-level rewards ``(B, D+1)`` and bootstrap weights ``(B or 1, D+1, D+1)`` of a batch."""
@@ -363,181 +302,74 @@ class GSAC(SAC):
         bootstrap = th.matmul(next_values.T.unsqueeze(1), bootstrap_weights).squeeze(1)
         return level_rewards + (1 - replay_data.dones) * bootstrap
 
-    def _active_levels(self, update_index: int) -> list[bool]:
-        """Level d is updated when ``update_index`` is a multiple of ``delayed_update_ratio ** d``."""
-        ratio = self.delayed_update_ratio
-        return [update_index % (ratio**level) == 0 for level in range(self.delay + 1)]
+    # ------------------------------------------------------------------------------------------
+    # The update: four computations (compiled together if asked), then train()
+    # ------------------------------------------------------------------------------------------
+    def _actor_sample(self, observations: th.Tensor, noise: th.Tensor | None) -> tuple[th.Tensor, th.Tensor]:
+        """``a ~ pi(.|s)`` and ``log pi(a|s)`` as ``(B, 1)``: SB3's tanh-Gaussian from the given standard
+        normal ``noise`` ``(B, A)``, or the actor's own sampler when ``noise`` is None (gSDE, or an actor
+        with another distribution), exactly as SAC calls it."""
+        if noise is None:
+            actions, log_prob = self.actor.action_log_prob(observations)
+        else:
+            mean, log_std, _ = self.actor.get_action_dist_params(observations)
+            actions, log_prob = squashed_gaussian(mean, log_std, self.actor.action_dist.epsilon, noise)
+        return actions, log_prob.reshape(-1, 1)
 
-    @staticmethod
-    def _snapshot_levels(
-        critic: VectorizedCritic, levels: list[int], optimizer: th.optim.Optimizer | None
-    ) -> list[tuple[th.Tensor, tuple, th.Tensor]]:
-        """Copies of the entries of ``levels`` (parameters and optimizer moments) to restore later."""
-        saved = []
-        for level in levels:
-            for param, index in critic.level_slices(level):
-                tensors = [param.data]
-                if optimizer is not None:
-                    state = optimizer.state.get(param, {})
-                    # per-entry optimizer state (e.g. Adam's moments) has the parameter's shape
-                    tensors += [m for m in state.values() if th.is_tensor(m) and m.shape == param.shape]
-                saved += [(tensor, index, tensor[index].clone()) for tensor in tensors]
-        return saved
+    def _scaled_targets(
+        self, replay_data: Any, ent_coef: th.Tensor, next_noise: th.Tensor | None
+    ) -> th.Tensor:
+        """Targets of every level in trained units ``(D+1, 1, B)``, from the actor's sample at s'."""
+        with th.no_grad():
+            next_actions, next_log_prob = self._actor_sample(replay_data.next_observations, next_noise)
+            target_q_values = self._critic_targets(replay_data, ent_coef, next_actions, next_log_prob)
+            # trained units: q_d = Q_d * scale_d
+            return (target_q_values * self._level_scales).T.unsqueeze(1)
 
-    @staticmethod
-    def _restore(saved: list) -> None:
-        for tensor, index, value in saved:
-            tensor[index] = value
+    def _critic_losses(self, replay_data: Any, target_q_scaled: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Critic loss of every level ``(D+1,)`` and the mean value of every level (reward units)."""
+        current_q_values = self.critic(replay_data.observations, replay_data.actions)
+        # critic loss of level d: 0.5 * sum_j mean_b (q_{d,j} - target_d)^2
+        level_losses = 0.5 * (current_q_values - target_q_scaled).pow(2).mean(dim=2).sum(dim=1)
+        return level_losses, current_q_values.detach().mean(dim=(1, 2)) / self._level_scales
 
-    def _raise_if_not_finite(self, what: str, value: float, update_index: int) -> None:
-        if not math.isfinite(value):
-            raise FloatingPointError(
-                f"GSAC: {what} is {value} at gradient step {update_index} (timestep {self.num_timesteps}); "
-                "check the reward scale, the learning rate and normalize_levels"
-            )
+    def _actor_loss(
+        self, observations: th.Tensor, actions_pi: th.Tensor, log_prob: th.Tensor, ent_coef: th.Tensor
+    ) -> th.Tensor:
+        """``E[alpha * log pi(a|s) - scale * sum_d w_d min_j Q_{d,j}(s, a)]``, ``a ~ pi(.|s)``."""
+        q_values_pi = self.critic(observations, actions_pi, levels=self._actor_levels, detach_weights=True)
+        min_qf_pi = q_values_pi.min(dim=1).values / self._level_scales[self._actor_levels, None]
+        # ("mass": scale = 1/M, the criterion's relative mass, so alpha weighs entropy as in SAC)
+        weighted_q_pi = self._actor_value_term(min_qf_pi, self._actor_levels)
+        return (ent_coef * log_prob - weighted_q_pi.reshape(-1, 1)).mean()
 
-    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        flush, precision = getattr(self, "flush_denormals", True), getattr(self, "matmul_precision", None)
-        with denormals_flushed(flush), matmul_precision(precision, self.device):
-            if self._fast_step_applies():
-                self._train_fast(gradient_steps, batch_size)
-            else:
-                self._train_reference(gradient_steps, batch_size)
-
-    def _start_updates(self) -> None:
-        """Train mode (batch norm / dropout) and this call's learning rates, as SAC's ``train`` begins."""
-        self.policy.set_training_mode(True)
-        optimizers = [self.actor.optimizer, self.critic.optimizer]
-        if self.ent_coef_optimizer is not None:
-            optimizers += [self.ent_coef_optimizer]
-        self._update_learning_rate(optimizers)
-
-    def _train_reference(self, gradient_steps: int, batch_size: int = 64) -> None:
-        """The straightforward update (SB3 SAC's ``train`` with D+1 levels): the reference of the fast one."""
-        self._start_updates()
-
-        n_levels = self.delay + 1
-        scales = self._level_scales
-        ent_coef_losses, ent_coefs, actor_losses = [], [], []
-        level_losses_log, level_q_log = [], []
-
-        for gradient_step in range(gradient_steps):
-            update_index = self._n_updates + gradient_step
-            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-
-            # We need to sample because `log_std` may have changed between two gradient steps
-            if self.use_sde:
-                self.actor.reset_noise()
-
-            # Action by the current actor for the sampled state
-            actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
-            log_prob = log_prob.reshape(-1, 1)
-
-            # Entropy coefficient (alpha), learnt or fixed, exactly as in SAC
-            ent_coef_loss = None
-            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
-                ent_coef = th.exp(self.log_ent_coef.detach())
-                assert isinstance(self.target_entropy, float)
-                ent_coef_loss = -(self.log_ent_coef * (log_prob + self.target_entropy).detach()).mean()
-                ent_coef_losses.append(ent_coef_loss.item())
-            else:
-                ent_coef = self.ent_coef_tensor
-            ent_coefs.append(ent_coef.item())
-            if ent_coef_loss is not None and self.ent_coef_optimizer is not None:
-                self.ent_coef_optimizer.zero_grad()
-                ent_coef_loss.backward()
-                self.ent_coef_optimizer.step()
-
-            with th.no_grad():
-                target_q_values = self._critic_targets(replay_data, ent_coef)
-                # trained units: q_d = Q_d * scale_d
-                target_q_scaled = (target_q_values * scales).T.unsqueeze(1)  # (D+1, 1, B)
-
-            # current estimates of every level and twin, (D+1, n_critics, B)
-            current_q_values = self.critic(replay_data.observations, replay_data.actions)
-            # critic loss of level d: 0.5 * sum_j mean_b (q_{d,j} - target_d)^2
-            level_losses = 0.5 * (current_q_values - target_q_scaled).pow(2).mean(dim=2).sum(dim=1)
-            level_loss_values = level_losses.tolist()
-            for level, value in enumerate(level_loss_values):
-                self._raise_if_not_finite(f"the critic loss of level {level}", value, update_index)
-            level_losses_log.append(level_loss_values)
-            level_q_log.append(current_q_values.detach().mean(dim=(1, 2)) / scales)
-
-            active = self._active_levels(update_index)
-            frozen_levels = [level for level in range(n_levels) if not active[level]]
-            if frozen_levels:
-                critic_loss = level_losses[th.tensor(active, device=level_losses.device)].sum()
-            else:
-                critic_loss = level_losses.sum()
-
-            # Optimize the critic (levels not due for an update are kept as they were)
-            saved = self._snapshot_levels(self.critic, frozen_levels, self.critic.optimizer)
-            self.critic.optimizer.zero_grad()
-            critic_loss.backward()
-            self.critic.optimizer.step()
-            self._restore(saved)
-
-            # actor loss = E[alpha * log pi(a|s) - sum_d w_d min_j Q_{d,j}(s, a)], a ~ pi(.|s)
-            q_values_pi = self.critic(
-                replay_data.observations, actions_pi, levels=self._actor_levels, detach_weights=True
-            )
-            min_qf_pi = q_values_pi.min(dim=1).values / scales[self._actor_levels, None]
-            weighted_q_pi = self._actor_value_term(min_qf_pi, self._actor_levels)
-            # ("mass": divided by the criterion's relative mass M, so alpha weighs entropy as in SAC)
-            actor_loss = (ent_coef * log_prob - weighted_q_pi.reshape(-1, 1)).mean()
-            actor_loss_value = actor_loss.item()
-            self._raise_if_not_finite("the actor loss", actor_loss_value, update_index)
-            actor_losses.append(actor_loss_value)
-
-            self.actor.optimizer.zero_grad()
-            actor_loss.backward()
-            self.actor.optimizer.step()
-
-            # Update target networks (every level has its own Polyak target, updated)
-            if gradient_step % self.target_update_interval == 0:
-                saved = self._snapshot_levels(self.critic_target, frozen_levels, None)
-                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-                self._restore(saved)
-                # Copy running stats, see SB3 GH issue #996
-                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
-
-        self._n_updates += gradient_steps
-
-        mean_level_losses = np.mean(level_losses_log, axis=0)
-        mean_level_q = th.stack(level_q_log).mean(dim=0).tolist()
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/ent_coef", np.mean(ent_coefs))
-        self.logger.record("train/actor_loss", np.mean(actor_losses))
-        self.logger.record("train/critic_loss", float(np.sum(mean_level_losses)))
-        for level in range(n_levels):
-            self.logger.record(f"train/critic_loss_{level}", float(mean_level_losses[level]))
-            self.logger.record(f"train/q_{level}", mean_level_q[level])
-        if len(ent_coef_losses) > 0:
-            self.logger.record("train/ent_coef_loss", np.mean(ent_coef_losses))
-
-    def _fast_step_applies(self) -> bool:
-        """Whether ``train`` takes the fast step (``fast_update``, no gSDE, SB3's squashed Gaussian actor)."""
-        return (
-            getattr(self, "fast_update", True)
-            and not self.use_sde
-            and isinstance(self.actor.action_dist, SquashedDiagGaussianDistribution)
-        )
-
-    def _fast_state(self) -> dict[str, Any]:
-        """Objects the fast step reuses, rebuilt when the policy or the replay buffer is replaced."""
-        cache = getattr(self, "_fast_cache", None)
+    def _update_state(self) -> dict[str, Any]:
+        """Objects the update reuses, rebuilt when the policy or the replay buffer is replaced."""
+        cache = getattr(self, "_update_cache", None)
         # the objects themselves (not their ids, which a new object may reuse)
         key = (self.policy, self.replay_buffer, self._vec_normalize_env)
         if cache is None or any(new is not old for new, old in zip(key, cache["key"], strict=True)):
             use_sampler = self._vec_normalize_env is None and TensorReplaySampler.supports(self.replay_buffer)
+            steps = {
+                "actor_sample": self._actor_sample,
+                "targets": self._scaled_targets,
+                "critic_losses": self._critic_losses,
+                "actor_loss": self._actor_loss,
+            }
+            if self.compile_update:
+                steps = {name: th.compile(step, dynamic=False) for name, step in steps.items()}
             cache = {
                 "key": key,
                 "sampler": TensorReplaySampler(self.replay_buffer, self.device) if use_sampler else None,
                 "polyak": ForeachPolyak(
                     list(self.critic.parameters()), list(self.critic_target.parameters())
                 ),
+                # SB3's tanh-Gaussian: sampled from noise drawn in train(); otherwise the actor's own sampler
+                "squashed": not self.use_sde
+                and isinstance(self.actor.action_dist, SquashedDiagGaussianDistribution),
+                "steps": steps,
             }
-            self._fast_cache = cache
+            self._update_cache = cache
         return cache
 
     def _check_finite(self, what: Callable[[int], str], values: th.Tensor, update_index: int) -> None:
@@ -545,136 +377,99 @@ class GSAC(SAC):
         if not bool(th.isfinite(values).all()):
             flat = values.detach().reshape(-1).tolist()
             entry = next(index for index, value in enumerate(flat) if not math.isfinite(value))
-            self._raise_if_not_finite(what(entry), flat[entry], update_index)
+            raise FloatingPointError(
+                f"GSAC: {what(entry)} is {flat[entry]} at gradient step {update_index} (timestep "
+                f"{self.num_timesteps}); check the reward scale, the learning rate and normalize_levels"
+            )
 
-    def _fast_targets(self, replay_data: Any, ent_coef: th.Tensor, next_noise: th.Tensor) -> th.Tensor:
-        """Targets of every level in trained units ``(D+1, 1, B)`` from the actor's sample at s'."""
-        with th.no_grad():
-            next_mean, next_log_std, _ = self.actor.get_action_dist_params(replay_data.next_observations)
-            epsilon = self.actor.action_dist.epsilon
-            next_actions, next_log_prob = squashed_gaussian(next_mean, next_log_std, epsilon, next_noise)
-            target_q_values = self._critic_targets(replay_data, ent_coef, next_actions, next_log_prob)
-            # trained units: q_d = Q_d * scale_d
-            return (target_q_values * self._level_scales).T.unsqueeze(1)
+    def _active_levels(self, update_index: int) -> list[bool]:
+        """Level d is updated when ``update_index`` is a multiple of ``delayed_update_ratio ** d``."""
+        ratio = self.delayed_update_ratio
+        return [update_index % (ratio**level) == 0 for level in range(self.delay + 1)]
 
-    def _fast_critic_losses(
-        self, replay_data: Any, target_q_scaled: th.Tensor
-    ) -> tuple[th.Tensor, th.Tensor]:
-        """Critic loss of every level ``(D+1,)`` and the mean value of every level (reward units)."""
-        current_q_values = self.critic(replay_data.observations, replay_data.actions)
-        # critic loss of level d: 0.5 * sum_j mean_b (q_{d,j} - target_d)^2
-        level_losses = 0.5 * (current_q_values - target_q_scaled).pow(2).mean(dim=2).sum(dim=1)
-        return level_losses, current_q_values.detach().mean(dim=(1, 2)) / self._level_scales
-
-    def _fast_actor_loss(
-        self, observations: th.Tensor, noise: th.Tensor, ent_coef: th.Tensor
-    ) -> tuple[th.Tensor, th.Tensor]:
-        """Actor loss and the (detached) log-probabilities ``(B, 1)`` of the actor's sample at s."""
-        mean_actions, log_std, _ = self.actor.get_action_dist_params(observations)
-        actions_pi, log_prob = squashed_gaussian(mean_actions, log_std, self.actor.action_dist.epsilon, noise)
-        log_prob = log_prob.reshape(-1, 1)
-        # actor loss = E[alpha * log pi(a|s) - sum_d w_d min_j Q_{d,j}(s, a)], a ~ pi(.|s)
-        q_values_pi = self.critic(observations, actions_pi, levels=self._actor_levels, detach_weights=True)
-        min_qf_pi = q_values_pi.min(dim=1).values / self._level_scales[self._actor_levels, None]
-        weighted_q_pi = self._actor_value_term(min_qf_pi, self._actor_levels)
-        actor_loss = (ent_coef * log_prob - weighted_q_pi.reshape(-1, 1)).mean()
-        return actor_loss, log_prob.detach()
-
-    def _fast_steps(self) -> dict[str, Callable]:
-        """The three loss computations of the fast step, compiled with ``torch.compile`` if asked."""
-        state = self._fast_state()
-        if "steps" not in state:
-            steps = {
-                "targets": self._fast_targets,
-                "critic_losses": self._fast_critic_losses,
-                "actor_loss": self._fast_actor_loss,
-            }
-            if self.compile_update:
-                steps = {name: th.compile(step, dynamic=False) for name, step in steps.items()}
-            state["steps"] = steps
-        return state["steps"]
-
-    def _train_fast(self, gradient_steps: int, batch_size: int = 64) -> None:
-        """``_train_reference`` with less work per step: the same batches, draws, losses and updates.
-
-        The actor's sample at s is drawn first (as in the reference) but its forward pass runs after the
-        critic update, next to the actor loss that needs it: the actor's weights are the same then, so
-        are its actions, and the temperature's update (whose inputs do not change either) comes last.
-        """
-        self._start_updates()
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        # Switch to train mode (this affects batch norm / dropout), then this call's learning rates
+        self.policy.set_training_mode(True)
+        optimizers = [self.actor.optimizer, self.critic.optimizer]
+        if self.ent_coef_optimizer is not None:
+            optimizers += [self.ent_coef_optimizer]
+        self._update_learning_rate(optimizers)
 
         n_levels = self.delay + 1
-        state = self._fast_state()
-        steps = self._fast_steps()
-        sampler: TensorReplaySampler | None = state["sampler"]
+        state = self._update_state()
+        steps, sampler = state["steps"], state["sampler"]
         learn_ent_coef = self.ent_coef_optimizer is not None and self.log_ent_coef is not None
-        action_shape = (batch_size, *self.action_space.shape)  # type: ignore[misc]
-        # per step: level losses (D+1), level values (D+1), actor loss, alpha[, alpha loss]
-        logs = []
+        noise_shape = (batch_size, get_action_dim(self.action_space))  # the actor's flat actions
+        logs = []  # per step: level losses (D+1), level values (D+1), actor loss, alpha[, alpha loss]
 
-        for gradient_step in range(gradient_steps):
-            update_index = self._n_updates + gradient_step
-            if sampler is not None:
-                replay_data = sampler.sample(batch_size)
-            else:
-                replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            # the reference's two draws, in its order: the actor's sample at s, then at s'
-            noise = th.empty(action_shape, device=self.device).normal_()
-            next_noise = th.empty(action_shape, device=self.device).normal_()
-
-            if learn_ent_coef:
-                assert self.log_ent_coef is not None
-                ent_coef = th.exp(self.log_ent_coef.detach())
-            else:
-                ent_coef = self.ent_coef_tensor
-
-            target_q_scaled = steps["targets"](replay_data, ent_coef, next_noise)
-            level_losses, level_q = steps["critic_losses"](replay_data, target_q_scaled)
-            self._check_finite(lambda level: f"the critic loss of level {level}", level_losses, update_index)
-
-            active = self._active_levels(update_index)
-            frozen_levels = [level for level in range(n_levels) if not active[level]]
-            if frozen_levels:
-                critic_loss = level_losses[th.tensor(active, device=level_losses.device)].sum()
-            else:
-                critic_loss = level_losses.sum()
-            # Optimize the critic (levels not due for an update are kept as they were)
-            saved = []
-            if frozen_levels:
-                saved = self._snapshot_levels(self.critic, frozen_levels, self.critic.optimizer)
-            self.critic.optimizer.zero_grad()
-            critic_loss.backward()
-            self.critic.optimizer.step()
-            self._restore(saved)
-
-            actor_loss, log_prob = steps["actor_loss"](replay_data.observations, noise, ent_coef)
-            self._check_finite(lambda _: "the actor loss", actor_loss, update_index)
-            self.actor.optimizer.zero_grad()
-            actor_loss.backward()
-            self.actor.optimizer.step()
-
-            entries = [level_losses.detach(), level_q, actor_loss.detach().reshape(1)]
-            entries.append(ent_coef.detach().reshape(1))
-            if learn_ent_coef:
-                assert self.log_ent_coef is not None and self.ent_coef_optimizer is not None
-                entropy_error = log_prob + self.target_entropy
-                with th.no_grad():
-                    entries.append(-(self.log_ent_coef * entropy_error).mean().reshape(1))
-                # gradient of -(log_alpha * error).mean() with respect to log_alpha, without autograd
-                self.log_ent_coef.grad = -entropy_error.mean().reshape(1)
-                self.ent_coef_optimizer.step()
-            logs.append(th.cat(entries))
-
-            # Update target networks (every level has its own Polyak target, updated)
-            if gradient_step % self.target_update_interval == 0:
-                if frozen_levels:
-                    saved = self._snapshot_levels(self.critic_target, frozen_levels, None)
-                    polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-                    self._restore(saved)
+        flush, precision = getattr(self, "flush_denormals", True), getattr(self, "matmul_precision", None)
+        with denormals_flushed(flush), matmul_precision(precision, self.device):
+            for gradient_step in range(gradient_steps):
+                update_index = self._n_updates + gradient_step
+                if sampler is not None:  # the same batch as ReplayBuffer.sample, without its copies
+                    replay_data = sampler.sample(batch_size)
                 else:
-                    state["polyak"](self.tau)
-                if self.batch_norm_stats:
-                    polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+                    replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+
+                # SAC's draws in SAC's order: (gSDE: exploration matrices), a ~ pi(.|s), then a' ~ pi(.|s')
+                if self.use_sde:
+                    self.actor.reset_noise()
+                noise = next_noise = None
+                if state["squashed"]:
+                    noise = th.empty(noise_shape, device=self.device).normal_()
+                    next_noise = th.empty(noise_shape, device=self.device).normal_()
+                actions_pi, log_prob = steps["actor_sample"](replay_data.observations, noise)
+
+                # Entropy coefficient alpha, learnt (as SAC: the value before this step's update) or fixed
+                ent_coef = th.exp(self.log_ent_coef.detach()) if learn_ent_coef else self.ent_coef_tensor
+                entries = [ent_coef.detach().reshape(1)]
+                if learn_ent_coef:
+                    # alpha loss = -log_alpha * (log pi(a|s) + target entropy); its gradient in log_alpha
+                    # is -(log pi + target).mean(), set directly (no autograd graph)
+                    entropy_error = log_prob.detach() + self.target_entropy
+                    with th.no_grad():
+                        entries.append(-(self.log_ent_coef * entropy_error).mean().reshape(1))
+                    self.log_ent_coef.grad = -entropy_error.mean().reshape(1)
+                    self.ent_coef_optimizer.step()
+
+                # target_d = R_d + (1 - terminated) * sum_{i<=d} W[i, d] V_i(s'), every level at once
+                target_q_scaled = steps["targets"](replay_data, ent_coef, next_noise)
+                level_losses, level_q = steps["critic_losses"](replay_data, target_q_scaled)
+                self._check_finite(
+                    lambda level: f"the critic loss of level {level}", level_losses, update_index
+                )
+
+                # Optimize the critic; levels not due (delayed_update_ratio) are kept as they were
+                active = self._active_levels(update_index)
+                frozen_levels = [level for level in range(n_levels) if not active[level]]
+                critic_loss = level_losses[th.tensor(active)].sum() if frozen_levels else level_losses.sum()
+                saved = self.critic.snapshot_levels(frozen_levels, self.critic.optimizer)
+                self.critic.optimizer.zero_grad()
+                critic_loss.backward()
+                self.critic.optimizer.step()
+                VectorizedCritic.restore(saved)
+
+                # Optimize the actor on the updated critic: max sum_d w_d min_j Q_{d,j}(s, a) + entropy
+                actor_loss = steps["actor_loss"](replay_data.observations, actions_pi, log_prob, ent_coef)
+                self._check_finite(lambda _: "the actor loss", actor_loss, update_index)
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+                logs.append(
+                    th.cat([level_losses.detach(), level_q, actor_loss.detach().reshape(1), *entries])
+                )
+
+                # Update target networks: Qbar_d <- (1 - tau) Qbar_d + tau Q_d, for the levels just updated
+                if gradient_step % self.target_update_interval == 0:
+                    if frozen_levels:
+                        saved = self.critic_target.snapshot_levels(frozen_levels, None)
+                        polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                        VectorizedCritic.restore(saved)
+                    else:
+                        state["polyak"](self.tau)
+                    # Copy running stats, see SB3 GH issue #996
+                    if self.batch_norm_stats:
+                        polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
 
         self._n_updates += gradient_steps
 
@@ -711,13 +506,5 @@ class GSAC(SAC):
 
     def _excluded_save_params(self) -> list[str]:
         # tensors and objects rebuilt by _setup_model from delay, gammas and delay_weights
-        rebuilt = [
-            "discount",
-            "_gamma_matrix",
-            "_level_scales",
-            "_delay_weights",
-            "_actor_levels",
-            "_actor_value_scale",
-            "_fast_cache",
-        ]
-        return [*super()._excluded_save_params(), *rebuilt]
+        rebuilt = ["discount", "_gamma_matrix", "_level_scales", "_delay_weights", "_actor_levels"]
+        return [*super()._excluded_save_params(), *rebuilt, "_actor_value_scale", "_update_cache"]

@@ -1,8 +1,8 @@
-"""GSAC's fast update (the default) gives the losses and updated weights of the reference step.
+"""GSAC's update gives the losses and updated weights of the straightforward step (the oracle).
 
-The reference is the straightforward step (``fast_update=False``, ``GSAC._train_reference``); both
+The oracle is ``tests/reference_update.py`` (SB3 SAC's ``train`` with D+1 levels, written plainly); both
 runs start from the same weights, buffer and random state, so they draw the same batches and noise.
-Tolerances as in the delay-0 = SAC test. The compiled variant is checked on fewer cases (compiling
+Tolerances as in the delay-0 = SAC test. The compiled update is checked on fewer cases (compiling
 takes a few seconds per model).
 """
 
@@ -11,32 +11,45 @@ import copy
 import numpy as np
 import pytest
 import torch as th
+from reference_update import reference_train
+from stable_baselines3 import HerReplayBuffer
+from stable_baselines3.common.envs import BitFlippingEnv
 from stable_baselines3.common.logger import Logger
+from stable_baselines3.sac.policies import Actor
 
 from sb3_delayed import GSAC
-from sb3_delayed.gsac.fast import (
-    ForeachPolyak,
-    TensorReplaySampler,
-    cpu_supports_bf16,
-    denormals_flushed,
-    flushing_denormals,
-    squashed_gaussian,
-)
+from sb3_delayed.gsac.policies import GSACPolicy
+from sb3_delayed.gsac.precision import cpu_supports_bf16, denormals_flushed, flushing_denormals
+from sb3_delayed.gsac.update_ops import ForeachPolyak, TensorReplaySampler, squashed_gaussian
 
 NET = {"net_arch": [32, 32]}
 LOG_KEYS = ("train/critic_loss", "train/actor_loss", "train/ent_coef")
 
 
-def make_model(fast_update: bool, compile_update: bool = False, n_steps: int = 1, **kwargs) -> GSAC:
+class ClampedActor(Actor):
+    """A custom actor class: SAC's, with its Gaussian means clamped (another forward than SB3's)."""
+
+    def get_action_dist_params(self, obs):
+        mean_actions, log_std, kwargs = super().get_action_dist_params(obs)
+        return mean_actions.clamp(-1.5, 1.5), log_std, kwargs
+
+
+class ClampedActorPolicy(GSACPolicy):
+    def make_actor(self, features_extractor=None):
+        actor_kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)
+        return ClampedActor(**actor_kwargs).to(self.device)
+
+
+def make_model(compile_update: bool = False, n_steps: int = 1, env="Pendulum-v1", **kwargs) -> GSAC:
+    policy = kwargs.pop("policy", "MlpPolicy")
     model = GSAC(
-        "MlpPolicy",
-        "Pendulum-v1",
+        policy,
+        env,
         learning_starts=10_000,
         batch_size=64,
         policy_kwargs=NET,
         seed=5,
         n_steps=n_steps,
-        fast_update=fast_update,
         compile_update=compile_update,
         **kwargs,
     )
@@ -45,34 +58,46 @@ def make_model(fast_update: bool, compile_update: bool = False, n_steps: int = 1
 
 
 def paired_models(compile_update: bool = False, n_steps: int = 1, **kwargs) -> tuple[GSAC, GSAC]:
-    """A reference model with a filled buffer, and a fast one with the same weights and buffer."""
-    reference = make_model(False, n_steps=n_steps, **kwargs)
+    """A model with a filled buffer for the oracle, and one with the same weights and buffer for ``train``."""
+    her = kwargs.get("replay_buffer_class") is HerReplayBuffer
+    if her:
+        kwargs = {**kwargs, "env": BitFlippingEnv(n_bits=4, continuous=True, max_steps=4)}
+        kwargs["policy"] = "MultiInputPolicy"
+    reference = make_model(n_steps=n_steps, **copy.copy(kwargs))
     reference.learn(400)  # fills the buffer; no update (learning_starts not reached)
     buffer = reference.replay_buffer
-    buffer.dones[[9, 60, 61, 200], 0] = 1.0  # Pendulum never terminates: plant terminations
-    fast = make_model(True, compile_update, n_steps=n_steps, **kwargs)
-    fast.policy.load_state_dict(reference.policy.state_dict())
-    fast.replay_buffer = copy.deepcopy(buffer)
+    if not her:
+        buffer.dones[[9, 60, 61, 200], 0] = 1.0  # Pendulum never terminates: plant terminations
+    if her:
+        kwargs["env"] = BitFlippingEnv(n_bits=4, continuous=True, max_steps=4)
+    library = make_model(compile_update, n_steps=n_steps, **kwargs)
+    library.policy.load_state_dict(reference.policy.state_dict())
+    library.replay_buffer = copy.deepcopy(buffer)
+    if her:
+        library.replay_buffer.set_env(library.get_env())
     with th.no_grad():
         if reference.log_ent_coef is not None:
-            fast.log_ent_coef.copy_(reference.log_ent_coef)
-    return reference, fast
+            library.log_ent_coef.copy_(reference.log_ent_coef)
+    return reference, library
 
 
-def train_both(reference: GSAC, fast: GSAC, gradient_steps: int = 3, calls: int = 2) -> list[dict]:
+def train_both(reference: GSAC, library: GSAC, gradient_steps: int = 3, calls: int = 2) -> list[dict]:
     logged = []
-    for model in (reference, fast):
+    for model in (reference, library):
         np.random.seed(17)
         th.manual_seed(17)
         values = []
         for _ in range(calls):
-            model.train(gradient_steps=gradient_steps, batch_size=64)
+            if model is reference:
+                reference_train(model, gradient_steps=gradient_steps, batch_size=64)
+            else:
+                model.train(gradient_steps=gradient_steps, batch_size=64)
             values.append(dict(model.logger.name_to_value))
         logged.append(values)
     return logged
 
 
-def assert_same(reference: GSAC, fast: GSAC, logged: list[dict]) -> None:
+def assert_same(reference: GSAC, library: GSAC, logged: list[dict]) -> None:
     n_levels = reference.delay + 1
     keys = [
         *LOG_KEYS,
@@ -81,23 +106,23 @@ def assert_same(reference: GSAC, fast: GSAC, logged: list[dict]) -> None:
     ]
     if reference.ent_coef_optimizer is not None:
         keys.append("train/ent_coef_loss")
-    for reference_values, fast_values in zip(*logged, strict=True):
+    for reference_values, library_values in zip(*logged, strict=True):
         for key in keys:
-            assert fast_values[key] == pytest.approx(reference_values[key], rel=1e-5, abs=1e-6), key
-    assert fast._n_updates == reference._n_updates
+            assert library_values[key] == pytest.approx(reference_values[key], rel=1e-5, abs=1e-6), key
+    assert library._n_updates == reference._n_updates
     for module in ("actor", "critic", "critic_target"):
         expected = getattr(reference, module).state_dict()
-        for name, actual in getattr(fast, module).state_dict().items():
+        for name, actual in getattr(library, module).state_dict().items():
             th.testing.assert_close(actual, expected[name], rtol=1e-5, atol=1e-6, msg=f"{module}.{name}")
     # optimizer moments too (the next updates depend on them)
     for optimizer in ("actor", "critic"):
         expected = getattr(reference, optimizer).optimizer.state_dict()["state"]
-        actual = getattr(fast, optimizer).optimizer.state_dict()["state"]
+        actual = getattr(library, optimizer).optimizer.state_dict()["state"]
         for index, moments in expected.items():
             for key, value in moments.items():
                 th.testing.assert_close(actual[index][key], value, rtol=1e-5, atol=1e-6)
     if reference.log_ent_coef is not None:
-        th.testing.assert_close(fast.log_ent_coef, reference.log_ent_coef, rtol=1e-5, atol=1e-6)
+        th.testing.assert_close(library.log_ent_coef, reference.log_ent_coef, rtol=1e-5, atol=1e-6)
 
 
 CASES = [
@@ -115,16 +140,25 @@ CASES = [
         optimize_memory_usage=True,
         replay_buffer_kwargs={"handle_timeout_termination": False},
     ),
+    dict(delay=0, critic_layout="separate", use_sde=True),
+    dict(delay=1, critic_layout="shared", use_sde=True),
+    dict(delay=2, critic_layout="separate", use_sde=True, delayed_update_ratio=2),
+    dict(delay=1, critic_layout="separate", policy=ClampedActorPolicy),
+    dict(delay=1, critic_layout="separate", replay_buffer_class=HerReplayBuffer),
+    dict(delay=2, critic_layout="shared", replay_buffer_class=HerReplayBuffer, use_sde=True),
 ]
 
 
-@pytest.mark.parametrize(
-    "options", CASES, ids=lambda options: "-".join(f"{k}={v}" for k, v in options.items())
-)
-def test_fast_update_equals_reference(options):
-    reference, fast = paired_models(**options)
-    logged = train_both(reference, fast)
-    assert_same(reference, fast, logged)
+def case_id(options: dict) -> str:
+    named = {k: getattr(v, "__name__", v) for k, v in options.items()}
+    return "-".join(f"{k}={v}" for k, v in named.items())
+
+
+@pytest.mark.parametrize("options", CASES, ids=case_id)
+def test_update_equals_the_oracle(options):
+    reference, library = paired_models(**options)
+    logged = train_both(reference, library)
+    assert_same(reference, library, logged)
 
 
 @pytest.mark.compile
@@ -137,21 +171,21 @@ def test_fast_update_equals_reference(options):
     ],
     ids=["d0-separate", "d1-shared", "d2-separate"],
 )
-def test_compiled_update_equals_reference(options):
-    reference, fast = paired_models(compile_update=True, **options)
-    logged = train_both(reference, fast, gradient_steps=2, calls=2)
-    assert_same(reference, fast, logged)
+def test_compiled_update_equals_the_oracle(options):
+    reference, library = paired_models(compile_update=True, **options)
+    logged = train_both(reference, library, gradient_steps=2, calls=2)
+    assert_same(reference, library, logged)
 
 
-def test_fast_update_learns_and_saves(tmp_path):
+def test_update_learns_and_saves(tmp_path):
     model = GSAC(
         "MlpPolicy", "Pendulum-v1", delay=1, learning_starts=50, batch_size=32, policy_kwargs=NET, seed=0
     )
     model.learn(120)
-    assert model.fast_update and not model.compile_update
+    assert not model.compile_update
     model.save(tmp_path / "model")
     loaded = GSAC.load(tmp_path / "model")
-    assert loaded.fast_update and "_fast_cache" not in vars(loaded)
+    assert "_update_cache" not in vars(loaded)
     loaded.set_env(model.get_env())
     loaded.learn(60, reset_num_timesteps=False)
 
@@ -217,9 +251,16 @@ def test_bad_update_options(name, value):
         GSAC("MlpPolicy", "Pendulum-v1", **{name: value})
 
 
-def test_compile_needs_fast_update():
+def test_compile_needs_the_tanh_gaussian_actor():
     with pytest.raises(ValueError, match="compile_update"):
-        GSAC("MlpPolicy", "Pendulum-v1", fast_update=False, compile_update=True)
+        GSAC("MlpPolicy", "Pendulum-v1", use_sde=True, compile_update=True)
+
+
+@pytest.mark.parametrize("fast_update", [True, False])
+def test_fast_update_is_a_deprecated_no_op(fast_update):
+    with pytest.warns(FutureWarning, match="fast_update is deprecated"):
+        model = GSAC("MlpPolicy", "Pendulum-v1", policy_kwargs=NET, fast_update=fast_update)
+    assert not hasattr(model, "fast_update")
 
 
 @pytest.mark.parametrize("deterministic", [False, True])
@@ -275,14 +316,14 @@ def test_denormals_flushed_keeps_a_callers_setting():
         assert not flushing_denormals()
 
 
-def test_fast_state_follows_a_replaced_buffer():
+def test_update_state_follows_a_replaced_buffer():
     model = GSAC("MlpPolicy", "Pendulum-v1", delay=0, learning_starts=40, batch_size=16, policy_kwargs=NET)
     model.learn(50)
-    first = model._fast_state()["sampler"]
+    first = model._update_state()["sampler"]
     assert first.buffer is model.replay_buffer
     model.replay_buffer = copy.deepcopy(model.replay_buffer)
     model.train(gradient_steps=1, batch_size=16)
-    assert model._fast_state()["sampler"].buffer is model.replay_buffer
+    assert model._update_state()["sampler"].buffer is model.replay_buffer
 
 
 @pytest.mark.skipif(not cpu_supports_bf16(), reason="this CPU has no bfloat16 instructions")
@@ -295,8 +336,8 @@ def test_fast_state_follows_a_replaced_buffer():
     ],
     ids=["d0-separate", "d1-shared", "d2-separate"],
 )
-def test_fast_update_equals_reference_with_bf16_products(options):
+def test_update_equals_the_oracle_with_bf16_products(options):
     # both steps round the same float32 operands to bfloat16: they agree as closely as in float32
-    reference, fast = paired_models(matmul_precision="bf16", **options)
-    logged = train_both(reference, fast)
-    assert_same(reference, fast, logged)
+    reference, library = paired_models(matmul_precision="bf16", **options)
+    logged = train_both(reference, library)
+    assert_same(reference, library, logged)

@@ -1,20 +1,15 @@
-"""Pieces of GSAC's fast update path, each with the arithmetic of the SB3 code it replaces.
+"""Tensor operations of GSAC's update, each with the arithmetic of the SB3 code it replaces.
 
 - ``TensorReplaySampler``: ``ReplayBuffer.sample`` (the same numpy random draws, so the same batches)
   gathered with one ``index_select`` per field from torch views of the buffer's numpy storage.
 - ``squashed_gaussian``: SB3's ``SquashedDiagGaussianDistribution`` sample and log-probability
   (same operations in the same order, same random draws) without building distribution objects.
 - ``ForeachPolyak``: SB3's ``polyak_update`` over all parameters in two ``_foreach`` kernels.
-- ``denormals_flushed``: a context that flushes denormal floats to zero and restores the caller's setting.
-- ``matmul_precision``: a context that runs float32 matrix products at a chosen internal precision (e.g.
-  bfloat16 inputs with float32 accumulation on CPUs with bf16 units) and restores the caller's setting.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
-from contextlib import contextmanager
 
 import numpy as np
 import torch as th
@@ -132,78 +127,3 @@ class ForeachPolyak:
             return
         th._foreach_mul_(self.targets, 1 - tau)
         th._foreach_add_(self.targets, self.params, alpha=tau)
-
-
-# the smallest positive float32 (a denormal), made from its bits so that its value does not depend on
-# the flush setting in force when this module is imported
-_DENORMAL_PROBE = th.tensor([1], dtype=th.int32).view(th.float32)
-
-
-def flushing_denormals() -> bool:
-    """Whether this thread currently flushes denormal floats to zero (``torch.set_flush_denormal``)."""
-    return float((_DENORMAL_PROBE * 2.0)[0]) == 0.0
-
-
-@contextmanager
-def denormals_flushed(enabled: bool = True) -> Iterator[None]:
-    """Flush denormal floats to zero inside the block (CPU FTZ/DAZ); the caller's setting is restored.
-
-    Does nothing when ``enabled`` is False, when flushing is already on, or on CPUs without the mode.
-    """
-    switch = enabled and not flushing_denormals() and th.set_flush_denormal(True)
-    try:
-        yield
-    finally:
-        if switch:
-            th.set_flush_denormal(False)
-
-
-#: Internal precisions of float32 matrix products (``torch.backends.*.matmul.fp32_precision``): "ieee" is
-#: full float32; "bf16" rounds the inputs to bfloat16 and accumulates in float32 (CPU, oneDNN); "tf32" uses
-#: TensorFloat-32 (CUDA, NVIDIA Ampere and later).
-MATMUL_PRECISIONS: dict[str, tuple[str, ...]] = {"cpu": ("ieee", "bf16"), "cuda": ("ieee", "tf32")}
-
-
-def check_matmul_precision(precision: str | None, device: th.device | str) -> str | None:
-    """``precision`` if the device's matrix products support it (None: leave torch's setting alone).
-
-    :raises ValueError: for an unknown precision, one the device type does not offer, or "bf16" on a
-        CPU without bfloat16 instructions (AVX512-BF16 or AMX), where oneDNN would emulate it slowly
-    """
-    if precision is None:
-        return None
-    device_type = th.device(device).type
-    offered = MATMUL_PRECISIONS.get(device_type, ())
-    if precision not in offered:
-        raise ValueError(
-            f"matmul_precision must be None or one of {offered} on {device_type}, got {precision!r}"
-        )
-    if precision == "bf16" and not cpu_supports_bf16():
-        message = "matmul_precision='bf16' needs a CPU with bfloat16 instructions (AVX512-BF16 or AMX)"
-        raise ValueError(message)
-    return precision
-
-
-def cpu_supports_bf16() -> bool:
-    """Whether this CPU has the bfloat16 instructions that oneDNN's bf16 matrix products need."""
-    return bool(th.ops.mkldnn._is_mkldnn_bf16_supported())
-
-
-def _matmul_backend(device: th.device) -> object:
-    return th.backends.cuda.matmul if device.type == "cuda" else th.backends.mkldnn.matmul
-
-
-@contextmanager
-def matmul_precision(precision: str | None, device: th.device | str = "cpu") -> Iterator[None]:
-    """Run float32 matrix products of ``device`` at ``precision`` inside the block (see
-    ``MATMUL_PRECISIONS``); the caller's setting is restored. Does nothing when ``precision`` is None."""
-    if precision is None:
-        yield
-        return
-    backend = _matmul_backend(th.device(device))
-    previous = backend.fp32_precision  # type: ignore[attr-defined]
-    backend.fp32_precision = precision  # type: ignore[attr-defined]
-    try:
-        yield
-    finally:
-        backend.fp32_precision = previous  # type: ignore[attr-defined]

@@ -1,0 +1,87 @@
+"""GSAC's options: validation of its arguments and the default criterion (``default_delay_weights``)."""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from sb3_delayed.discount import DelayedDiscount, check_gammas, check_weights
+
+_DEFAULT_GAMMA = 0.99
+
+
+def check_int(value: Any, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if int(value) < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def check_level_gammas(gammas: Sequence[float] | None, gamma: float, delay: int) -> list[float]:
+    if gammas is None:
+        return check_gammas([gamma], name="gamma").tolist() * (delay + 1)
+    values = check_gammas(gammas, n_levels=delay + 1)
+    if gamma != _DEFAULT_GAMMA and gamma != values[0]:
+        raise ValueError(f"gamma ({gamma}) must be left at its default or equal gammas[0] ({values[0]})")
+    return values.tolist()
+
+
+#: In GSAC's default criterion ``Phi_0 + w_D Phi_D`` the last level carries this many times level 0's
+#: discount mass: the current step keeps a weight of order ``1 / (1 + ratio)`` of SAC's (measured on the
+#: five MuJoCo tasks, where the paper's one-hot ``Phi_D`` lets the action's own cost go unseen).
+DEFAULT_LAST_LEVEL_MASS_RATIO = 10.0
+
+
+def default_delay_weights(gammas: Sequence[float]) -> list[float]:
+    """
+    GSAC's default ``delay_weights`` for discounts ``gamma_0 .. gamma_D``: ``w_0 = 1``,
+    ``w_D = r * prod_{1<=i<=D} (1 - gamma_i)`` with ``r = DEFAULT_LAST_LEVEL_MASS_RATIO = 10`` (level D's
+    mass ``sum_t w_D Phi_D(t)`` is ten times level 0's), zeros between; ``[1.0]`` for ``D = 0`` (SAC).
+    For ``D = 1`` and gammas 0.99: ``[1, 0.1]``, the criterion ``Phi_0 + 0.1 Phi_1``.
+    The paper's criterion ``L_D`` is the one-hot ``[0, .., 0, 1]``.
+
+    :param gammas: The D+1 discounts, each in (0, 1)
+    :return: D+1 weights
+    """
+    masses = DelayedDiscount(check_gammas(gammas)).level_masses()
+    weights = [0.0] * len(masses)
+    weights[0] = 1.0
+    if len(masses) > 1:
+        # w_D m_D = ratio * m_0 with the level masses m_d; 12 digits so that gammas 0.99 give exactly 0.1
+        weights[-1] = float(f"{DEFAULT_LAST_LEVEL_MASS_RATIO * masses[0] / masses[-1]:.12g}")
+    return weights
+
+
+def check_delay_weights(delay_weights: Sequence[float] | None, gammas: Sequence[float]) -> list[float]:
+    """Validated weights for the (already validated) ``gammas``; None gives ``default_delay_weights``."""
+    if delay_weights is None:
+        return default_delay_weights(gammas)
+    values = check_weights(delay_weights, len(gammas), name="delay_weights")
+    if not np.any(values != 0.0):
+        raise ValueError("delay_weights must not be all zero (the actor would have no objective)")
+    return values.tolist()
+
+
+#: Weight of the actor's entropy term: per step of reward (the paper) or per unit of criterion mass.
+ENTROPY_SCALES = ("step", "mass")
+
+
+def check_bool(value: Any, name: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a bool, got {value!r}")
+    return bool(value)
+
+
+def check_choice(value: Any, name: str, choices: Sequence[str]) -> str:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {tuple(choices)}, got {value!r}")
+    return value
+
+
+class UnsupportedSpaceError(ValueError, AssertionError):
+    """An action space GSAC cannot use. Both a ``ValueError`` (with a clear message) and the
+    ``AssertionError`` that SB3's ``SAC`` raises, so callers written for either catch it."""
