@@ -335,3 +335,19 @@ def bootstrap_mean_ci(
     alpha = (1.0 - confidence) / 2.0
     low, high = np.quantile(resampled, [alpha, 1.0 - alpha])
     return mean, float(low), float(high)
+
+
+def level_values(model: Any, observations: Any, actions: Any) -> Any:
+    """``min_j Q_{d,j}(s, a)`` of every level in reward units, ``(D+1, B)``: ``GSAC.level_values``, or SAC's
+    twins as one level. Numpy inputs give a numpy array, tensors a tensor (no gradient)."""
+    import torch as th
+
+    as_numpy = isinstance(observations, np.ndarray)
+    obs = th.as_tensor(observations, dtype=th.float32, device=model.device)
+    act = th.as_tensor(actions, dtype=th.float32, device=model.device)
+    with th.no_grad():
+        if hasattr(model, "level_values"):
+            values = model.level_values(obs, act)
+        else:
+            values = th.cat(model.critic(obs, act), dim=1).min(dim=1).values.reshape(1, -1)
+    return values.cpu().numpy() if as_numpy else values

@@ -28,7 +28,7 @@ if __package__ in (None, ""):
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
-from benchmarks._common import write_commented_csv  # noqa: E402
+from benchmarks._common import level_values, write_commented_csv  # noqa: E402
 from benchmarks.mazes import ent_coef_of  # noqa: E402
 from benchmarks.mujoco import measure_checkpoints  # noqa: E402
 
@@ -40,14 +40,10 @@ COLUMNS = (
 
 def value_terms(model, observations: th.Tensor, actions: th.Tensor) -> dict[str, th.Tensor]:
     """``{"Q_d": (B,), ..., "actor": (B,)}``: every level's value in reward units and the actor's term."""
+    levels = level_values(model, observations, actions)
+    terms = {f"Q_{level}": values for level, values in enumerate(levels)}
     with th.no_grad():
-        if hasattr(model, "_level_scales"):  # GSAC: (D+1, n_critics, B) in trained units
-            levels = model.critic(observations, actions).min(dim=1).values / model._level_scales[:, None]
-            terms = {f"Q_{level}": values for level, values in enumerate(levels)}
-            terms["actor"] = model._actor_value_term(levels)
-        else:  # SAC: a tuple of twins
-            q_value = th.cat(model.critic(observations, actions), dim=1).min(dim=1).values
-            terms = {"Q_0": q_value, "actor": q_value}
+        terms["actor"] = model._actor_value_term(levels) if hasattr(model, "_actor_value_term") else levels[0]
     return terms
 
 

@@ -49,7 +49,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
-from benchmarks._common import atomic_save, atomic_write_text, read_json  # noqa: E402
+from benchmarks._common import atomic_save, atomic_write_text, level_values, read_json  # noqa: E402
 from benchmarks.mazes import ALGO_NAMES, MAZES, arm_class, contested_cells, ent_coef_of  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 
@@ -75,18 +75,6 @@ def model_levels(model: Any) -> tuple[list[float], np.ndarray, float]:
     if hasattr(model, "delay_weights"):
         return list(model.gammas), np.asarray(model.delay_weights), float(model._actor_value_scale)
     return [float(model.gamma)], np.ones(1), 1.0
-
-
-@th.no_grad()
-def level_values(model: Any, observations: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """``min_j Q_{d,j}(s, a)`` of every level in reward units, ``(D+1, B)``."""
-    obs = th.as_tensor(observations, dtype=th.float32, device=model.device)
-    act = th.as_tensor(actions, dtype=th.float32, device=model.device)
-    if hasattr(model, "delay_weights"):
-        values = model.critic(obs, act).min(dim=1).values / model._level_scales[:, None]
-        return values.cpu().numpy()
-    twins = th.cat(model.critic(obs, act), dim=1)
-    return twins.min(dim=1).values.reshape(1, -1).cpu().numpy()
 
 
 @th.no_grad()

@@ -1,4 +1,4 @@
-"""Where the time of one environment step goes, for SB3's SAC and GSAC (reference and fast update).
+"""Where the time of one environment step goes, for SB3's SAC and GSAC.
 
 Same settings as ``throughput.py`` ((256, 256) networks, batch 256, train_freq 1, gradient_steps 1,
 one torch thread, one CPU core). For every arm, after a warm-up past ``learning_starts``:
@@ -46,7 +46,6 @@ from sb3_delayed.gsac.precision import matmul_precision  # noqa: E402
 PHI_1 = [0.0, 1.0]
 ARMS: dict[str, dict | None] = {
     "SAC": None,
-    "GSAC d0 reference": dict(delay=0, fast_update=False),
     "GSAC d0": dict(delay=0),
     "GSAC d1 shared": dict(delay=1, delay_weights=PHI_1, critic_layout="shared"),
     "GSAC d1 separate": dict(delay=1, delay_weights=PHI_1, critic_layout="separate"),

@@ -7,8 +7,7 @@ hits all of them alike; ratios to SAC (and to SBX SAC) are taken within a round 
 reported. The process runs on one CPU core (``--cpu``; every arm alike, so that neither JAX's asynchronous
 dispatch nor a second BLAS thread can use the other core), with one torch thread and XLA's CPU client
 restricted to one thread (``XLA_FLAGS``, set before JAX is imported). The SBX arm needs the ``perf``
-extra (``pip install .[perf]``, i.e. ``sbx-rl``); without JAX it is skipped with a message. GSAC's
-``fast_update`` (the default) is timed; ``--reference`` adds GSAC delay 0 with the reference step.
+extra (``pip install .[perf]``, i.e. ``sbx-rl``); without JAX it is skipped with a message.
 Peak memory is the peak resident set size of a fresh process per algorithm whose replay buffer
 (``--buffer-size`` transitions) has been written in full, after a few hundred updates.
 
@@ -79,7 +78,6 @@ ALGORITHMS: dict[str, dict | None] = {
 }
 TARGETS = {"GSAC d0": 1.5, "GSAC d1 shared": 1.3, "GSAC d1 separate": 1.0}
 TARGETS.update({f"{name} bf16": target for name, target in TARGETS.items()})
-REFERENCE_ARM = "GSAC d0 reference"
 
 
 class FlushingSAC(SAC):
@@ -108,7 +106,7 @@ def make_model(name: str, env_id: str, learning_starts: int, buffer_size: int, s
         from sbx import SAC as SBXSAC
 
         return SBXSAC("MlpPolicy", env_id, **common)
-    options = {"delay": 0, "fast_update": False} if name == REFERENCE_ARM else ALGORITHMS[name]
+    options = ALGORITHMS[name]
     if options is None:
         if name.startswith("SAC fused"):
             common["policy_kwargs"] = {**common["policy_kwargs"], "optimizer_kwargs": {"fused": True}}
@@ -206,11 +204,8 @@ def main() -> None:
         "--algorithms",
         nargs="+",
         default=None,
-        choices=[*ALGORITHMS, REFERENCE_ARM],
+        choices=list(ALGORITHMS),
         help="arms to run (default: all of ALGORITHMS, SBX SAC if installed)",
-    )
-    parser.add_argument(
-        "--reference", action="store_true", help=f"add {REFERENCE_ARM!r} (GSAC delay 0, fast_update=False)"
     )
     parser.add_argument(
         "--cpu",
@@ -236,8 +231,6 @@ def main() -> None:
     os.makedirs(args.out, exist_ok=True)
     start = time.perf_counter()
     names = list(args.algorithms or ALGORITHMS)
-    if args.reference and REFERENCE_ARM not in names:
-        names.append(REFERENCE_ARM)
     if "SBX SAC" in names and not HAVE_SBX:
         print("SBX SAC skipped: jax / sbx-rl are not installed (pip install .[perf])")
         names.remove("SBX SAC")

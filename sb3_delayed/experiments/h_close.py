@@ -16,17 +16,7 @@ import time
 
 from tqdm import tqdm
 
-from sb3_delayed.experiments.common import (
-    MAZE_TITLES,
-    MAZES,
-    Recorder,
-    best_average_reward,
-    make_maze,
-    maze_metrics,
-    output_parser,
-    paper_discount,
-    parse_int_list,
-)
+from sb3_delayed.experiments import common
 from sb3_delayed.experiments.stationary import read_rows, write_rows
 
 COLUMNS = ["maze", "delay", "tail", "horizon", "average_reward", "weighted_return", "seconds"]
@@ -39,12 +29,12 @@ def stationary_reference(mdp, delay: int, runs: int) -> list[dict]:
     """Delayed policy iteration at ``delay`` from the gamma_0-optimal start and ``runs`` random starts."""
     from sb3_delayed.tabular import DelayedPolicyIteration
 
-    discount = paper_discount(delay)
+    discount = common.paper_discount(delay)
     rows = []
     for run in range(runs + 1):
         init, seed = ("geometric", None) if run == 0 else ("random", run)
         result = DelayedPolicyIteration(mdp, discount, init=init, seed=seed).solve()
-        average, weighted = maze_metrics(mdp, discount, result.policy)
+        average, weighted = common.maze_metrics(mdp, discount, result.policy)
         rows.append(
             {
                 "delay": delay,
@@ -62,7 +52,7 @@ def run_h_close(mazes: list[str], delays: list[int], horizons: list[int], tails=
     """Every (maze, D, tail, H) solve of the study, as CSV rows."""
     from sb3_delayed.tabular import HCloseControl
 
-    mdps = {maze: make_maze(maze).to_mdp() for maze in mazes}
+    mdps = {maze: common.make_maze(maze).to_mdp() for maze in mazes}
     jobs = [
         (maze, delay, tail, horizon)
         for maze in mazes
@@ -72,11 +62,11 @@ def run_h_close(mazes: list[str], delays: list[int], horizons: list[int], tails=
     ]
     rows = []
     for maze, delay, tail, horizon in tqdm(jobs, desc="h_close", unit="solve"):
-        discount = paper_discount(delay)
+        discount = common.paper_discount(delay)
         start = time.perf_counter()
         result = HCloseControl(mdps[maze], discount, horizon, tail=tail).solve()
         seconds = time.perf_counter() - start
-        average, weighted = maze_metrics(
+        average, weighted = common.maze_metrics(
             mdps[maze], discount, result.policies, tail_policy=result.tail_policy
         )
         rows.append(
@@ -130,8 +120,8 @@ def plot_h_close(rows: list[dict], references: list[dict], path) -> None:
                 best = max(maze_references, key=lambda row: row["weighted_return"])
                 ax.axhline(best["average_reward"], color="gray", lw=1.2, alpha=0.8)
                 ax.axhline(best["weighted_return"], color="gray", lw=1.2, ls="--", alpha=0.8)
-            ax.axhline(best_average_reward(maze), color="black", lw=1.0, ls=":")
-            ax.set_title(f"{MAZE_TITLES.get(maze, maze)}, tail = {tail}", fontsize=10)
+            ax.axhline(common.best_average_reward(maze), color="black", lw=1.0, ls=":")
+            ax.set_title(f"{common.MAZE_TITLES.get(maze, maze)}, tail = {tail}", fontsize=10)
             ax.grid(alpha=0.3)
             if i == len(tails) - 1:
                 ax.set_xlabel("non-stationary horizon H")
@@ -166,12 +156,14 @@ def plot_h_close(rows: list[dict], references: list[dict], path) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = output_parser(__doc__.splitlines()[0])
-    parser.add_argument("--mazes", default=",".join(MAZES), help=f"comma list of {', '.join(MAZES)}")
-    parser.add_argument("--delays", type=parse_int_list, default=[5, 10, 15], help="default 5,10,15")
+    parser = common.output_parser(__doc__.splitlines()[0])
+    parser.add_argument(
+        "--mazes", default=",".join(common.MAZES), help=f"comma list of {', '.join(common.MAZES)}"
+    )
+    parser.add_argument("--delays", type=common.parse_int_list, default=[5, 10, 15], help="default 5,10,15")
     parser.add_argument(
         "--horizons",
-        type=parse_int_list,
+        type=common.parse_int_list,
         default=list(range(0, 121, 4)),
         help="H values, e.g. 0-120:4 (default)",
     )
@@ -180,7 +172,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--reference-runs", type=int, default=25, help="random starts of the reference (25)")
     parser.add_argument("--replot", action="store_true", help="only redraw the figure from the CSVs")
     args = parser.parse_args(argv)
-    recorder = Recorder("h_close", args.out, argv)
+    recorder = common.Recorder("h_close", args.out, argv)
 
     mazes = [name.strip() for name in args.mazes.split(",") if name.strip()]
     tails = [name.strip() for name in args.tails.split(",") if name.strip()]
@@ -194,7 +186,9 @@ def main(argv: list[str] | None = None) -> None:
     rows = run_h_close(mazes, args.delays, args.horizons, tails)
     references = []
     for maze in tqdm(mazes, desc="stationary reference", unit="maze"):
-        for row in stationary_reference(make_maze(maze).to_mdp(), args.reference_delay, args.reference_runs):
+        for row in stationary_reference(
+            common.make_maze(maze).to_mdp(), args.reference_delay, args.reference_runs
+        ):
             references.append({"maze": maze, **row})
     write_rows(rows, args.out / "h_close.csv", COLUMNS)
     write_rows(references, args.out / "h_close_reference.csv", REFERENCE_COLUMNS)

@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import torch as th
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_delayed.discount import DelayedDiscount
@@ -116,3 +116,26 @@ class DelayedNStepReplayBuffer(ReplayBuffer):
             level_rewards=self.to_torch(level_rewards),
             bootstrap_weights=self.to_torch(bootstrap_weights),
         )
+
+
+def level_replay_buffer(
+    buffer_class: type[ReplayBuffer] | None,
+    buffer_kwargs: dict[str, Any],
+    n_steps: int,
+    gammas: Sequence[float],
+    dict_observations: bool,
+) -> tuple[type[ReplayBuffer] | None, dict[str, Any]]:
+    """GSAC's replay buffer class and keyword arguments (a new dict) for SAC's ``replay_buffer_*`` options:
+    ``n_steps > 1`` without a class gives ``DelayedNStepReplayBuffer`` with the window and the gammas."""
+    if buffer_class is None and n_steps > 1:
+        if dict_observations:
+            raise ValueError("n_steps > 1 is not supported for dict observation spaces; use n_steps=1")
+        buffer_class = DelayedNStepReplayBuffer
+    if buffer_class is not None and issubclass(buffer_class, DelayedNStepReplayBuffer):
+        return buffer_class, {**buffer_kwargs, "n_steps": n_steps, "gammas": list(gammas)}
+    if buffer_class is not None and issubclass(buffer_class, NStepReplayBuffer):
+        raise ValueError(
+            "replay_buffer_class=NStepReplayBuffer discounts with one gamma; GSAC needs the per-level "
+            "quantities of DelayedNStepReplayBuffer (set n_steps instead)"
+        )
+    return buffer_class, dict(buffer_kwargs)

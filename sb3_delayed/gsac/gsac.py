@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import math
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import SAC
-from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
@@ -20,22 +19,24 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import polyak_update
 
 from sb3_delayed.discount import DelayedDiscount
-from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer
+from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer, level_replay_buffer
 from sb3_delayed.gsac.critics import CRITIC_LAYOUTS, VectorizedCritic
 from sb3_delayed.gsac.options import (
     _DEFAULT_GAMMA,
     ENTROPY_SCALES,
     UnsupportedSpaceError,
+    actor_value_scale,
     check_bool,
     check_choice,
     check_delay_weights,
     check_int,
     check_level_gammas,
     default_delay_weights,
+    level_scales,
 )
 from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
 from sb3_delayed.gsac.precision import check_matmul_precision, denormals_flushed, matmul_precision
-from sb3_delayed.gsac.update_ops import ForeachPolyak, TensorReplaySampler, squashed_gaussian
+from sb3_delayed.gsac.update_ops import ForeachPolyak, TensorReplaySampler, check_finite, squashed_gaussian
 
 __all__ = ["GSAC", "ENTROPY_SCALES", "UnsupportedSpaceError", "default_delay_weights"]
 
@@ -58,43 +59,31 @@ class GSAC(SAC):
     :param gammas: The D+1 discounts ``gamma_0 .. gamma_D``, each in (0, 1);
         default ``[gamma] * (delay + 1)``. ``gamma`` must then be left at its default or equal ``gammas[0]``.
     :param delay_weights: Real weights ``w_d`` of the criterion ``sum_d w_d Q_d`` maximised by the actor;
-        default ``default_delay_weights(gammas)``: ``[1, 0.1]`` for ``delay=1`` and gammas 0.99 (the
-        criterion ``Phi_0 + 0.1 Phi_1``), measured better than the paper's one-hot ``[0, 1]`` (``L_D``,
-        under which the current step's reward weighs 1 in the criterion's mass of 10,000) on the five
-        MuJoCo tasks; pass ``[0, .., 0, 1]`` for the paper's criterion.
+        default ``default_delay_weights(gammas)``: ``[1, 0.1]`` for ``delay=1`` and gammas 0.99
+        (``Phi_0 + 0.1 Phi_1``, measured better than the paper's one-hot ``[0, .., 0, 1]`` on MuJoCo).
     :param delayed_update_ratio: Level d+1 is updated (critic step and target update) once for every
         ``delayed_update_ratio`` updates of level d (the paper uses 1).
     :param critic_layout: ``"separate"``: one network per level and twin (the paper);
         ``"shared"``: one trunk per twin with D+1 output heads (cheaper).
-    :param normalize_levels: Train the rescaled values ``q_d = Q_d * prod_{1<=i<=d} (1 - gamma_i)``, which
-        keeps every level at the scale of level 0 (SAC's critic, ``r / (1 - gamma_0)``) instead of growing
-        ``1 / (1 - gamma_d)`` times per level; targets and the actor use the values ``Q_d`` themselves.
-    :param entropy_scale: Weight of the actor's entropy term against the criterion ``sum_d w_d Q_d``.
-        ``"mass"`` (default): ``alpha`` times the criterion's weight mass relative to level 0,
-        ``M = sum_d w_d prod_{1<=i<=d} 1 / (1 - gamma_i)`` (the actor maximises
-        ``sum_d w_d Q_d / M - alpha * log pi``), i.e. SAC's trade-off between reward and entropy per unit of
-        discount mass, so a learnt ``alpha`` stays at SAC's scale. ``"step"`` (the paper): ``alpha``, as for
-        one step of reward, so the actor's temperature relative to the values falls by ``1 / (1 - gamma_d)``
-        per level (a learnt ``alpha`` then settles about ``M`` times higher and the targets charge that much
-        more entropy). The critics' targets are the same for both. ``delay=0``: no difference.
-    :param compile_update: ``torch.compile`` the update's four computations (the actor's samples, the targets,
-        the critic losses, the actor loss; forward and backward; needs a C++ compiler; the first steps
-        compile). SB3's tanh-Gaussian actor only (not gSDE).
-    :param fast_update: Deprecated, no effect: GSAC has one update (the former fast step).
-    :param flush_denormals: Run ``train`` with denormal floats (below 1.2e-38 in magnitude) flushed to zero
-        (``torch.set_flush_denormal``; the caller's setting is restored after every call). Adam's first
-        moments of units whose gradient is exactly zero (dead ReLUs) decay through the denormal range, where
-        every CPU operation on them is many times slower: without this an update slows down by a sixth
-        within a few thousand steps. Values above that range are unchanged.
-    :param matmul_precision: Internal precision of the float32 matrix products of ``train`` (forward and
-        backward passes; the caller's setting is restored after every call): None (default) leaves torch's
-        setting as it is (full float32 unless changed); ``"ieee"`` full float32; ``"bf16"`` (CPU with
-        AVX512-BF16 or AMX) products of bfloat16-rounded inputs accumulated in float32, several times faster
-        and about 3 significant digits per product; ``"tf32"`` (CUDA) TensorFloat-32. Weights, optimizer
-        states and every other operation stay float32.
+    :param normalize_levels: Train ``q_d = Q_d * prod_{1<=i<=d} (1 - gamma_i)``, every level at the scale of
+        level 0 (SAC's critic); targets and the actor use the values ``Q_d`` themselves.
+    :param entropy_scale: Weight of the actor's entropy term against ``sum_d w_d Q_d``: ``"mass"`` (default)
+        maximises ``sum_d w_d Q_d / M - alpha log pi`` with the criterion's mass relative to level 0,
+        ``M = sum_d w_d prod_{1<=i<=d} 1 / (1 - gamma_i)`` (a learnt ``alpha`` stays at SAC's scale);
+        ``"step"`` (the paper) drops the ``1 / M``. The critics' targets are the same for both.
+    :param compile_update: ``torch.compile`` the update's four computations (forward and backward; needs a
+        C++ compiler). SB3's tanh-Gaussian actor only (not gSDE).
+    :param flush_denormals: Run ``train`` with denormal floats flushed to zero (the caller's setting is
+        restored): Adam's moments of dead ReLU units decay through the denormal range, where CPU arithmetic
+        is many times slower.
+    :param matmul_precision: Internal precision of the float32 matrix products of ``train`` (the caller's
+        setting is restored): None leaves torch's setting; ``"ieee"`` full float32; ``"bf16"`` (CPU with
+        AVX512-BF16 or AMX) bfloat16-rounded inputs, float32 accumulation; ``"tf32"`` (CUDA) TensorFloat-32.
     :param n_steps: Window length of the exact delayed n-step targets (``DelayedNStepReplayBuffer``);
         not supported with dict observations.
+    :param fast_update: Deprecated, no effect: GSAC has one update (the former fast step).
 
+    Why the defaults are what they are, with the measurements: ``docs/gsac.md``.
     All other parameters are SAC's, with the same meaning and defaults (see ``stable_baselines3.SAC``).
     """
 
@@ -165,36 +154,20 @@ class GSAC(SAC):
             )
         check_int(n_steps, "n_steps", 1)
         try:
+            # fmt: off
             super().__init__(
-                policy,
-                env,
-                learning_rate=learning_rate,
-                buffer_size=buffer_size,
-                learning_starts=learning_starts,
-                batch_size=batch_size,
-                tau=tau,
-                gamma=self.gammas[0],
-                train_freq=train_freq,
-                gradient_steps=gradient_steps,
-                action_noise=action_noise,
-                replay_buffer_class=replay_buffer_class,
-                replay_buffer_kwargs=replay_buffer_kwargs,
-                optimize_memory_usage=optimize_memory_usage,
-                n_steps=n_steps,
-                ent_coef=ent_coef,
-                target_update_interval=target_update_interval,
-                target_entropy=target_entropy,
-                use_sde=use_sde,
-                sde_sample_freq=sde_sample_freq,
-                use_sde_at_warmup=use_sde_at_warmup,
-                stats_window_size=stats_window_size,
-                tensorboard_log=tensorboard_log,
-                policy_kwargs=policy_kwargs,
-                verbose=verbose,
-                seed=seed,
-                device=device,
+                policy, env, learning_rate=learning_rate, buffer_size=buffer_size,
+                learning_starts=learning_starts, batch_size=batch_size, tau=tau, gamma=self.gammas[0],
+                train_freq=train_freq, gradient_steps=gradient_steps, action_noise=action_noise,
+                replay_buffer_class=replay_buffer_class, replay_buffer_kwargs=replay_buffer_kwargs,
+                optimize_memory_usage=optimize_memory_usage, n_steps=n_steps, ent_coef=ent_coef,
+                target_update_interval=target_update_interval, target_entropy=target_entropy,
+                use_sde=use_sde, sde_sample_freq=sde_sample_freq, use_sde_at_warmup=use_sde_at_warmup,
+                stats_window_size=stats_window_size, tensorboard_log=tensorboard_log,
+                policy_kwargs=policy_kwargs, verbose=verbose, seed=seed, device=device,
                 _init_setup_model=False,
             )
+            # fmt: on
         except AssertionError as error:
             action_space = getattr(self, "action_space", None)
             if not isinstance(action_space, spaces.Box) or not action_space.is_bounded():
@@ -207,21 +180,11 @@ class GSAC(SAC):
 
     def _setup_model(self) -> None:
         n_levels = self.delay + 1
-        if self.replay_buffer_class is None and self.n_steps > 1:
-            if isinstance(self.observation_space, spaces.Dict):
-                raise ValueError("n_steps > 1 is not supported for dict observation spaces; use n_steps=1")
-            self.replay_buffer_class = DelayedNStepReplayBuffer
-        buffer_class = self.replay_buffer_class or ReplayBuffer
-        delayed_buffer = issubclass(buffer_class, DelayedNStepReplayBuffer)
-        if delayed_buffer:
-            # a copy, not the caller's dict
-            window = {"n_steps": self.n_steps, "gammas": self.gammas}
-            self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, **window}
-        elif issubclass(buffer_class, NStepReplayBuffer):
-            raise ValueError(
-                "replay_buffer_class=NStepReplayBuffer discounts with one gamma; GSAC needs the per-level "
-                "quantities of DelayedNStepReplayBuffer (set n_steps instead)"
-            )
+        self.replay_buffer_class, self.replay_buffer_kwargs = level_replay_buffer(
+            self.replay_buffer_class, self.replay_buffer_kwargs, self.n_steps, self.gammas,
+            isinstance(self.observation_space, spaces.Dict),
+        )  # fmt: skip
+        delayed_buffer = issubclass(self.replay_buffer_class or ReplayBuffer, DelayedNStepReplayBuffer)
         level_kwargs = {"n_levels": n_levels, "critic_layout": self.critic_layout}
         for key, value in level_kwargs.items():
             if self.policy_kwargs.get(key, value) != value:
@@ -244,22 +207,11 @@ class GSAC(SAC):
         self.discount = DelayedDiscount(self.gammas, self.delay_weights)
         as_tensor = lambda array: th.as_tensor(np.asarray(array), dtype=th.float32, device=self.device)  # noqa: E731
         self._gamma_matrix = as_tensor(self.discount.gamma_matrix)
-        # normalised levels train q_d = Q_d * prod_{1<=i<=d} (1 - gamma_i): every level at the scale of
-        # level 0, which is SAC's critic unchanged (so delay 0 is SAC whatever the option)
-        scales = np.cumprod(1.0 - np.asarray(self.gammas)) / (1.0 - self.gammas[0])
-        scales = scales if self.normalize_levels else np.ones(n_levels)
-        self._level_scales = as_tensor(scales)
+        # normalised levels train q_d = Q_d * prod_{1<=i<=d} (1 - gamma_i) (level 0: SAC's critic unchanged)
+        self._level_scales = as_tensor(level_scales(self.gammas, self.normalize_levels))
         self._delay_weights = as_tensor(self.delay_weights)
         self._actor_levels = [level for level, weight in enumerate(self.delay_weights) if weight != 0.0]
-        # "mass": the actor maximises sum_d w_d Q_d / M - alpha log pi, with the criterion's relative
-        # mass M = sum_d w_d m_d / m_0 and the level masses m_d = sum_t Phi_d(t) = prod_{i<=d} 1/(1-gamma_i)
-        criterion_mass = self.discount.mass() * (1.0 - self.gammas[0])
-        if self.entropy_scale == "mass" and criterion_mass <= 0.0:
-            raise ValueError(
-                f"entropy_scale='mass' needs a positive criterion mass sum_d w_d m_d, got {criterion_mass} "
-                f"for delay_weights={self.delay_weights}"
-            )
-        self._actor_value_scale = 1.0 / criterion_mass if self.entropy_scale == "mass" else 1.0
+        self._actor_value_scale = actor_value_scale(self.discount, self.entropy_scale)  # "mass": 1 / M
 
     def _actor_value_term(self, level_values: th.Tensor, levels: list[int] | None = None) -> th.Tensor:
         """The actor's value term ``scale * sum_d w_d Q_d``, ``(B,)``, from values ``(len(levels), B)``
@@ -277,8 +229,7 @@ class GSAC(SAC):
         if level_rewards is not None:
             return level_rewards, replay_data.bootstrap_weights
         # one step: sum_{t<1} Phi_d(t) r_t = r for every level, Gamma^1 = Gamma
-        n_levels = self.delay + 1
-        return replay_data.rewards.expand(-1, n_levels), self._gamma_matrix.unsqueeze(0)
+        return replay_data.rewards.expand(-1, self.delay + 1), self._gamma_matrix.unsqueeze(0)
 
     def _critic_targets(
         self,
@@ -358,29 +309,15 @@ class GSAC(SAC):
             }
             if self.compile_update:
                 steps = {name: th.compile(step, dynamic=False) for name, step in steps.items()}
-            cache = {
-                "key": key,
-                "sampler": TensorReplaySampler(self.replay_buffer, self.device) if use_sampler else None,
-                "polyak": ForeachPolyak(
-                    list(self.critic.parameters()), list(self.critic_target.parameters())
-                ),
-                # SB3's tanh-Gaussian: sampled from noise drawn in train(); otherwise the actor's own sampler
-                "squashed": not self.use_sde
-                and isinstance(self.actor.action_dist, SquashedDiagGaussianDistribution),
-                "steps": steps,
-            }
+            sampler = TensorReplaySampler(self.replay_buffer, self.device) if use_sampler else None
+            polyak = ForeachPolyak(list(self.critic.parameters()), list(self.critic_target.parameters()))
+            # SB3's tanh-Gaussian: sampled from noise drawn in train(); otherwise the actor's own sampler
+            squashed = not self.use_sde and isinstance(
+                self.actor.action_dist, SquashedDiagGaussianDistribution
+            )
+            cache = {"key": key, "sampler": sampler, "polyak": polyak, "squashed": squashed, "steps": steps}
             self._update_cache = cache
         return cache
-
-    def _check_finite(self, what: Callable[[int], str], values: th.Tensor, update_index: int) -> None:
-        """One read of ``isfinite(values).all()``; names the first non-finite entry only when there is one."""
-        if not bool(th.isfinite(values).all()):
-            flat = values.detach().reshape(-1).tolist()
-            entry = next(index for index, value in enumerate(flat) if not math.isfinite(value))
-            raise FloatingPointError(
-                f"GSAC: {what(entry)} is {flat[entry]} at gradient step {update_index} (timestep "
-                f"{self.num_timesteps}); check the reward scale, the learning rate and normalize_levels"
-            )
 
     def _active_levels(self, update_index: int) -> list[bool]:
         """Level d is updated when ``update_index`` is a multiple of ``delayed_update_ratio ** d``."""
@@ -451,7 +388,7 @@ class GSAC(SAC):
 
                 # Optimize the actor on the updated critic: max sum_d w_d min_j Q_{d,j}(s, a) + entropy
                 actor_loss = steps["actor_loss"](replay_data.observations, actions_pi, log_prob, ent_coef)
-                self._check_finite(lambda _: "the actor loss", actor_loss, update_index)
+                check_finite(actor_loss, "the actor loss", update_index, self.num_timesteps)
                 self.actor.optimizer.zero_grad()
                 actor_loss.backward()
                 self.actor.optimizer.step()

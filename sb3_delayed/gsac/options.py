@@ -85,3 +85,25 @@ def check_choice(value: Any, name: str, choices: Sequence[str]) -> str:
 class UnsupportedSpaceError(ValueError, AssertionError):
     """An action space GSAC cannot use. Both a ``ValueError`` (with a clear message) and the
     ``AssertionError`` that SB3's ``SAC`` raises, so callers written for either catch it."""
+
+
+def level_scales(gammas: Sequence[float], normalize_levels: bool) -> np.ndarray:
+    """Trained units of each level: ``q_d = Q_d * scale_d`` with ``scale_d = prod_{1<=i<=d} (1 - gamma_i)``
+    when normalised (every level at the scale of level 0, SAC's critic unchanged), else ones."""
+    scales = np.cumprod(1.0 - np.asarray(gammas)) / (1.0 - gammas[0])
+    return scales if normalize_levels else np.ones(len(gammas))
+
+
+def actor_value_scale(discount: DelayedDiscount, entropy_scale: str) -> float:
+    """The factor of the actor's value term ``sum_d w_d Q_d``: ``1 / M`` for ``"mass"``, with the criterion's
+    mass relative to level 0 ``M = sum_d w_d m_d / m_0`` (level masses ``m_d = prod_{i<=d} 1/(1-gamma_i)``),
+    so the actor maximises ``sum_d w_d Q_d / M - alpha log pi``; 1 for ``"step"``."""
+    criterion_mass = discount.mass() * (1.0 - discount.gammas[0])
+    if entropy_scale == "step":
+        return 1.0
+    if criterion_mass <= 0.0:
+        raise ValueError(
+            f"entropy_scale='mass' needs a positive criterion mass sum_d w_d m_d, got {criterion_mass} "
+            f"for delay_weights={discount.weights.tolist()}"
+        )
+    return 1.0 / criterion_mass

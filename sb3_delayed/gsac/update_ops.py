@@ -5,6 +5,7 @@
 - ``squashed_gaussian``: SB3's ``SquashedDiagGaussianDistribution`` sample and log-probability
   (same operations in the same order, same random draws) without building distribution objects.
 - ``ForeachPolyak``: SB3's ``polyak_update`` over all parameters in two ``_foreach`` kernels.
+- ``check_finite``: the update's guard against a non-finite loss, one read per check.
 """
 
 from __future__ import annotations
@@ -127,3 +128,15 @@ class ForeachPolyak:
             return
         th._foreach_mul_(self.targets, 1 - tau)
         th._foreach_add_(self.targets, self.params, alpha=tau)
+
+
+def check_finite(values: th.Tensor, what: str, update_index: int, timestep: int) -> None:
+    """One read of ``isfinite(values).all()``; a ``FloatingPointError`` naming the first non-finite entry
+    (``what`` formatted with its index) only when there is one."""
+    if not bool(th.isfinite(values).all()):
+        flat = values.detach().reshape(-1).tolist()
+        entry = next(index for index, value in enumerate(flat) if not math.isfinite(value))
+        raise FloatingPointError(
+            f"GSAC: {what.format(entry)} is {flat[entry]} at gradient step {update_index} (timestep "
+            f"{timestep}); check the reward scale, the learning rate and normalize_levels"
+        )

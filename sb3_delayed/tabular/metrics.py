@@ -3,6 +3,8 @@ reward and success rate. Everything is computed from the known dynamics, no samp
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from sb3_delayed.discount import DelayedDiscount
@@ -68,7 +70,7 @@ def _step_weighted_values(
 
 def weighted_return(
     mdp: TabularMDP,
-    discount: DelayedDiscount,
+    discount: DelayedDiscount | np.ndarray,
     policies: np.ndarray,
     horizon: int,
     tail_policy: np.ndarray | None = None,
@@ -78,7 +80,8 @@ def weighted_return(
     """The exact ``sum_{t < horizon} eta(t) E[r_t]``.
 
     :param mdp: the MDP.
-    :param discount: the criterion eta (gammas and weights).
+    :param discount: the criterion eta (gammas and weights), or the step weights ``eta(t)`` themselves
+        (an array of at least ``horizon`` entries).
     :param policies: a stationary policy ((S,) actions or (S, A) probabilities), or the policies of
         the first steps ((K, S) or (K, S, A)), followed by ``tail_policy``.
     :param horizon: number of steps T.
@@ -87,24 +90,18 @@ def weighted_return(
     :param per_state: return the (S,) values from each start state instead of the scalar.
     """
     horizon = _check_horizon(horizon)
-    values = _step_weighted_values(mdp, discount.eta(horizon), policies, tail_policy)
+    step_weights = discount[:horizon] if isinstance(discount, np.ndarray) else discount.eta(horizon)
+    values = _step_weighted_values(mdp, step_weights, policies, tail_policy)
     return values if per_state else float(_start_distribution(mdp, initial) @ values)
 
 
-def average_reward(
-    mdp: TabularMDP,
-    policies: np.ndarray,
-    horizon: int,
-    tail_policy: np.ndarray | None = None,
-    initial: np.ndarray | None = None,
-    per_state: bool = False,
-) -> float | np.ndarray:
-    """The exact ``(1 / horizon) sum_{t < horizon} E[r_t]`` (same arguments as :func:`weighted_return`)."""
+def average_reward(mdp: TabularMDP, policies: np.ndarray, horizon: int, **options: Any) -> float | np.ndarray:
+    """The exact ``(1 / horizon) sum_{t < horizon} E[r_t]``: :func:`weighted_return` with the step weights
+    ``1 / horizon``, and its keyword arguments (``tail_policy``, ``initial``, ``per_state``)."""
     horizon = _check_horizon(horizon)
     if horizon == 0:
         raise ValueError("horizon must be >= 1 for an average reward")
-    values = _step_weighted_values(mdp, np.full(horizon, 1.0 / horizon), policies, tail_policy)
-    return values if per_state else float(_start_distribution(mdp, initial) @ values)
+    return weighted_return(mdp, np.full(horizon, 1.0 / horizon), policies, horizon, **options)
 
 
 def success_rate(
