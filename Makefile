@@ -1,11 +1,15 @@
-VENV ?= .venv
+# the interpreter of the venv: `make test PYTHON=python3.12` builds .venv-python3.12 with it and runs the suite
+PYTHON ?= python3
+VENV ?= $(if $(filter python3,$(PYTHON)),.venv,.venv-$(notdir $(PYTHON)))
 PY := $(VENV)/bin/python
+# test processes (pytest-xdist; each test runs torch on one thread)
+TEST_WORKERS ?= 2
 STAMP := $(VENV)/.installed
 
 .PHONY: install demo test lint docs clean
 
 $(PY):
-	python3 -m venv $(VENV)
+	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
 
 # torch first (CPU wheel), then the package with its extras
@@ -29,7 +33,7 @@ docs: $(STAMP)
 	@echo "docs: docs/_build/html/index.html"
 
 test: $(STAMP) lint docs
-	$(PY) -m pytest -q --timeout=900 --durations=15 tests
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --timeout=900 --durations=15 tests
 
 clean:
 	rm -rf $(VENV) build *.egg-info docs/_build

@@ -77,6 +77,12 @@ def model_levels(model: Any) -> tuple[list[float], np.ndarray, float]:
     return [float(model.gamma)], np.ones(1), 1.0
 
 
+def nan_median(values: list[float]) -> float:
+    """The median of the defined (non-NaN) values; NaN when there are none."""
+    defined = [value for value in values if not np.isnan(value)]
+    return float(np.median(defined)) if defined else float("nan")
+
+
 @th.no_grad()
 def sample_actions(model: Any, observations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Actions of the stochastic policy and their log-probabilities."""
@@ -335,8 +341,10 @@ def plot_accuracy(rows: list[dict[str, str]], path: Path) -> None:
                     continue
                 steps = sorted({int(row["timestep"]) for row in selected})
                 for metric_row, metric in enumerate(("relative_error", "spearman")):
+                    # a step where every seed's value is undefined (e.g. a rank correlation of constant
+                    # values) has no median: NaN, a gap in the curve
                     median = [
-                        np.nanmedian([float(r[metric]) for r in selected if int(r["timestep"]) == step])
+                        nan_median([float(r[metric]) for r in selected if int(r["timestep"]) == step])
                         for step in steps
                     ]
                     axes[metric_row, column].plot(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import sys
 from pathlib import Path
 
@@ -9,6 +10,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import sb3_delayed  # noqa: E402
+
+# a Sphinx theme dependency (a11y_pygments) sets the root logger to INFO at import; PyOpenGL (imported by
+# MuJoCo's renderer when the maze pages import gymnasium-robotics) then logs an INFO line into the build
+logging.getLogger("OpenGL").setLevel(logging.WARNING)
 
 project = "sb3-delayed"
 author = "the sb3-delayed contributors"

@@ -37,6 +37,23 @@ from typing import Any
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"
 
+
+
+def _drop_adroit_notice() -> None:
+    """gymnasium-robotics prints a notice about its Adroit environments' rewards (not used here) to stderr
+    when imported (through ``farama_notifications``); this drops that one notice and no other."""
+    try:
+        from farama_notifications import notifications
+    except ImportError:  # pragma: no cover - an older gymnasium-robotics without notifications
+        return
+    versions = notifications.get("gymnasium_robotics", {})
+    for version, message in list(versions.items()):
+        if message.startswith("AdroitHand"):
+            del versions[version]
+
+
+_drop_adroit_notice()
+
 import gymnasium as gym  # noqa: E402
 import gymnasium_robotics  # noqa: E402
 import numpy as np  # noqa: E402

@@ -372,9 +372,7 @@ class GSAC(SAC):
                 # target_d = R_d + (1 - terminated) * sum_{i<=d} W[i, d] V_i(s'), every level at once
                 target_q_scaled = steps["targets"](replay_data, ent_coef, next_noise)
                 level_losses, level_q = steps["critic_losses"](replay_data, target_q_scaled)
-                self._check_finite(
-                    lambda level: f"the critic loss of level {level}", level_losses, update_index
-                )
+                check_finite(level_losses, "the critic loss of level {}", update_index, self.num_timesteps)
 
                 # Optimize the critic; levels not due (delayed_update_ratio) are kept as they were
                 active = self._active_levels(update_index)
