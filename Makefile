@@ -36,4 +36,4 @@ test: $(STAMP) lint docs
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --timeout=900 --durations=15 tests
 
 clean:
-	rm -rf $(VENV) build *.egg-info docs/_build
+	rm -rf $(VENV) .venv-* build *.egg-info docs/_build
