@@ -42,10 +42,11 @@ def stacked_from_sac(grads: list[th.Tensor], n_critics: int) -> list[th.Tensor]:
     return stacked
 
 
-def make_pair(ent_coef, n_steps, critic_layout, with_terminations):
+def make_pair(ent_coef, n_steps, critic_layout, with_terminations, use_sde=False):
     common = dict(
-        learning_starts=10_000, batch_size=64, policy_kwargs=NET, seed=3, ent_coef=ent_coef, n_steps=n_steps
-    )
+        learning_starts=10_000, batch_size=64, policy_kwargs=NET, seed=3, ent_coef=ent_coef, n_steps=n_steps,
+        use_sde=use_sde,
+    )  # fmt: skip
     sac = SAC("MlpPolicy", "Pendulum-v1", **common)
     sac.learn(500)  # fills the buffer, no update (learning_starts not reached)
     gsac = GSAC("MlpPolicy", "Pendulum-v1", delay=0, critic_layout=critic_layout, **common)
@@ -62,11 +63,17 @@ def make_pair(ent_coef, n_steps, critic_layout, with_terminations):
 
 
 @pytest.mark.parametrize(
-    "ent_coef, n_steps, critic_layout",
-    [("auto", 1, "separate"), (0.2, 1, "shared"), ("auto_0.5", 3, "separate")],
+    "ent_coef, n_steps, critic_layout, use_sde",
+    [
+        ("auto", 1, "separate", False),
+        (0.2, 1, "shared", False),
+        ("auto_0.5", 3, "separate", False),
+        ("auto", 1, "separate", True),
+        (0.2, 3, "shared", True),
+    ],
 )
-def test_delay_zero_is_sac(ent_coef, n_steps, critic_layout):
-    sac, gsac = make_pair(ent_coef, n_steps, critic_layout, with_terminations=n_steps > 1)
+def test_delay_zero_is_sac(ent_coef, n_steps, critic_layout, use_sde):
+    sac, gsac = make_pair(ent_coef, n_steps, critic_layout, with_terminations=n_steps > 1, use_sde=use_sde)
     grads = {}
     for name, model in (("sac", sac), ("gsac", gsac)):
         grads[name] = {"actor": [], "critic": [], "ent": []}
@@ -103,7 +110,9 @@ def test_delay_zero_is_sac(ent_coef, n_steps, critic_layout):
     # after three updates (Adam state included) the networks and targets still agree
     for actual, expected in zip(gsac.actor.parameters(), sac.actor.parameters(), strict=True):
         th.testing.assert_close(actual, expected, rtol=1e-5, atol=1e-6)
-    reference = GSAC("MlpPolicy", "Pendulum-v1", delay=0, policy_kwargs=NET, critic_layout=critic_layout)
+    reference = GSAC(
+        "MlpPolicy", "Pendulum-v1", delay=0, policy_kwargs=NET, critic_layout=critic_layout, use_sde=use_sde
+    )
     reference.critic_target.load_continuous_critic(sac.critic_target)
     expected_target = reference.critic_target.parameters()
     for actual, expected in zip(gsac.critic_target.parameters(), expected_target, strict=True):
