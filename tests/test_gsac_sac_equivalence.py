@@ -31,6 +31,17 @@ def copy_sac_into_gsac(sac: SAC, gsac: GSAC) -> None:
             gsac.log_ent_coef.copy_(sac.log_ent_coef)
 
 
+def train_alike(models: dict, seed: int, gradient_steps: int, batch_size: int) -> dict[str, dict]:
+    """One ``train`` call of each model from the same numpy and torch random state; their logged values."""
+    logged = {}
+    for name, model in models.items():
+        np.random.seed(seed)
+        th.manual_seed(seed)
+        model.train(gradient_steps=gradient_steps, batch_size=batch_size)
+        logged[name] = dict(model.logger.name_to_value)
+    return logged
+
+
 def stacked_from_sac(grads: list[th.Tensor], n_critics: int) -> list[th.Tensor]:
     """SAC critic gradients (qf0 layers, qf1 layers, ...) in GSAC's stacked (E, in, out) layout."""
     per_net = len(grads) // n_critics
@@ -82,12 +93,7 @@ def test_delay_zero_is_sac(ent_coef, n_steps, critic_layout, use_sde):
         if model.ent_coef_optimizer is not None:
             record_gradients(model.ent_coef_optimizer, grads[name]["ent"])
 
-    logged = {}
-    for name, model in (("sac", sac), ("gsac", gsac)):
-        np.random.seed(11)
-        th.manual_seed(11)
-        model.train(gradient_steps=3, batch_size=64)
-        logged[name] = dict(model.logger.name_to_value)
+    logged = train_alike({"sac": sac, "gsac": gsac}, seed=11, gradient_steps=3, batch_size=64)
 
     keys = ["train/critic_loss", "train/actor_loss", "train/ent_coef"]
     if sac.ent_coef_optimizer is not None:

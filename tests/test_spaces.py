@@ -15,6 +15,7 @@ from stable_baselines3.common.env_checker import check_env
 from stable_baselines3.common.envs import FakeImageEnv
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import Logger
+from test_gsac_sac_equivalence import copy_sac_into_gsac, train_alike
 
 from sb3_delayed import GSAC
 from sb3_delayed.gsac.options import UnsupportedSpaceError
@@ -126,17 +127,8 @@ def test_delay_zero_is_sac_on_every_space(name):
     gsac = GSAC(policy_of(env), make_env(name, reward=0.5), delay=0, seed=4, **kwargs)
     gsac.set_logger(Logger(folder=None, output_formats=[]))
     gsac.replay_buffer = copy.deepcopy(sac.replay_buffer)
-    gsac.actor.load_state_dict(sac.actor.state_dict())
-    gsac.critic.load_continuous_critic(sac.critic)
-    gsac.critic_target.load_continuous_critic(sac.critic_target)
-    with th.no_grad():
-        gsac.log_ent_coef.copy_(sac.log_ent_coef)
-    logged = {}
-    for label, model in (("sac", sac), ("gsac", gsac)):
-        np.random.seed(9)
-        th.manual_seed(9)
-        model.train(gradient_steps=3, batch_size=16)
-        logged[label] = dict(model.logger.name_to_value)
+    copy_sac_into_gsac(sac, gsac)
+    logged = train_alike({"sac": sac, "gsac": gsac}, seed=9, gradient_steps=3, batch_size=16)
     for key in ("train/critic_loss", "train/actor_loss", "train/ent_coef", "train/ent_coef_loss"):
         assert logged["gsac"][key] == pytest.approx(logged["sac"][key], rel=1e-5, abs=1e-6), key
     for actual, expected in zip(gsac.actor.parameters(), sac.actor.parameters(), strict=True):
