@@ -125,6 +125,14 @@ class DelayedDiscount:
         """``sum_t Phi_d(t) = prod_{i<=d} 1 / (1 - gamma_i)`` for each level d."""
         return np.cumprod(1.0 / (1.0 - self.gammas))
 
+    def absorbing_gains(self) -> np.ndarray:
+        """``(1 - gamma_0) m_d - 1`` for each level d (``m_d`` the level masses): what a reward ``r`` paid
+        at every step from now on at the rate ``(1 - gamma_0) r`` adds to level d's value beyond ``r``
+        itself. Level 0 gains nothing (``sum_t gamma_0^t (1 - gamma_0) r = r``)."""
+        gains = (1.0 - self.gammas[0]) * self.level_masses() - 1.0
+        gains[0] = 0.0  # exactly: (1 - gamma_0) / (1 - gamma_0) - 1 may round to 1e-16
+        return gains
+
     def mass(self) -> float:
         """``sum_t eta(t) = sum_d w_d prod_{i<=d} 1/(1 - gamma_i)``."""
         return float(self.weights @ self.level_masses())

@@ -38,7 +38,6 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"
 
 
-
 def _drop_adroit_notice() -> None:
     """gymnasium-robotics prints a notice about its Adroit environments' rewards (not used here) to stderr
     when imported (through ``farama_notifications``); this drops that one notice and no other."""

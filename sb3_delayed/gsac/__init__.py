@@ -2,7 +2,8 @@
 
 from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer, DelayedReplayBufferSamples
 from sb3_delayed.gsac.critics import StackedLinear, VectorizedCritic
-from sb3_delayed.gsac.gsac import GSAC, default_delay_weights
+from sb3_delayed.gsac.gsac import GSAC
+from sb3_delayed.gsac.options import default_delay_weights
 from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
 
 __all__ = [

@@ -28,8 +28,10 @@ class DelayedReplayBufferSamples(NamedTuple):
     """A replay batch with per-level n-step quantities.
 
     ``rewards`` and ``discounts`` keep SB3's n-step meaning for level 0 (``gamma_0``-discounted sum,
-    ``gamma_0^k``); ``level_rewards[b, d] = sum_{t<k} Phi_d(t) r_t`` and
-    ``bootstrap_weights[b, i, d] = (Gamma^k)[i, d]``.
+    ``gamma_0^k``); ``level_rewards[b, d] = sum_{t<k} Phi_d(t) r_t``,
+    ``bootstrap_weights[b, i, d] = (Gamma^k)[i, d]`` and ``absorbing_terms[b, d]``: what level d gains when
+    the window's termination enters an absorbing state paying ``(1 - gamma_0) r_{k-1}`` at every step from
+    step ``k-1`` on (``GSAC(terminal_targets="absorbing")``; zero for level 0).
     """
 
     observations: th.Tensor
@@ -40,6 +42,7 @@ class DelayedReplayBufferSamples(NamedTuple):
     discounts: th.Tensor
     level_rewards: th.Tensor
     bootstrap_weights: th.Tensor
+    absorbing_terms: th.Tensor
 
 
 class DelayedNStepReplayBuffer(ReplayBuffer):
@@ -74,6 +77,10 @@ class DelayedNStepReplayBuffer(ReplayBuffer):
         # Gamma^k for k = 1..n: bootstrap weights of a window of k steps, (n, D+1, D+1)
         powers = [self.discount.gamma_power(k) for k in range(1, self.n_steps + 1)]
         self.gamma_powers = np.stack(powers).astype(np.float32)
+        # g Gamma^j, j = 0..n-1 (g: DelayedDiscount.absorbing_gains): the absorbing terms' weights, (n, D+1)
+        gains = self.discount.absorbing_gains()
+        rows = [gains @ self.discount.gamma_power(j) for j in range(self.n_steps)]
+        self.absorbing_rows = np.stack(rows).astype(np.float32)
 
     def _window_end(self, batch_inds: np.ndarray, env_indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Offsets ``(B, n)`` of the window steps and the index of each window's last step ``(B,)``."""
@@ -99,6 +106,10 @@ class DelayedNStepReplayBuffer(ReplayBuffer):
         level_rewards = rewards @ self.phi_table.T
         # bootstrap_weights[b] = Gamma^k with k = last_offset + 1
         bootstrap_weights = self.gamma_powers[last_offset]
+        # a window's last reward r_{k-1} paid at every step from step k-1 on at the rate (1 - gamma_0) r:
+        # sum_{t>=k-1} Phi_d(t) (1 - gamma_0) r - Phi_d(k-1) r = r * (g Gamma^{k-1})_d, g = absorbing gains
+        last_rewards = np.take_along_axis(rewards, last_offset[:, None], axis=1)  # (B, 1)
+        absorbing_terms = last_rewards * self.absorbing_rows[last_offset]
 
         last_indices = (batch_inds + last_offset) % self.buffer_size
         # terminated (not truncated) at the window's last step: no bootstrap
@@ -115,6 +126,7 @@ class DelayedNStepReplayBuffer(ReplayBuffer):
             discounts=self.to_torch(bootstrap_weights[:, :1, 0]),
             level_rewards=self.to_torch(level_rewards),
             bootstrap_weights=self.to_torch(bootstrap_weights),
+            absorbing_terms=self.to_torch(absorbing_terms),
         )
 
 

@@ -24,6 +24,7 @@ from sb3_delayed.gsac.critics import CRITIC_LAYOUTS, VectorizedCritic
 from sb3_delayed.gsac.options import (
     _DEFAULT_GAMMA,
     ENTROPY_SCALES,
+    TERMINAL_TARGETS,
     UnsupportedSpaceError,
     actor_value_scale,
     check_bool,
@@ -31,14 +32,11 @@ from sb3_delayed.gsac.options import (
     check_delay_weights,
     check_int,
     check_level_gammas,
-    default_delay_weights,
     level_scales,
 )
 from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
 from sb3_delayed.gsac.precision import check_matmul_precision, denormals_flushed, matmul_precision
 from sb3_delayed.gsac.update_ops import ForeachPolyak, TensorReplaySampler, check_finite, squashed_gaussian
-
-__all__ = ["GSAC", "ENTROPY_SCALES", "UnsupportedSpaceError", "default_delay_weights"]
 
 SelfGSAC = TypeVar("SelfGSAC", bound="GSAC")
 
@@ -50,8 +48,8 @@ class GSAC(SAC):
 
     D+1 levels of twin critics ``Q_d`` (each with its Polyak target) are learnt by the per-level soft
     Bellman equations ``Q_d(s,a) = r + E[sum_{i<=d} gamma_i V_i(s')]``; the actor maximises
-    ``sum_d w_d min_j Q_{d,j}`` plus the entropy bonus. With ``delay=0`` this is SB3's SAC.
-    All levels live in one vectorised critic module (see ``VectorizedCritic``).
+    ``sum_d w_d min_j Q_{d,j}`` plus the entropy bonus (all levels in one ``VectorizedCritic``). With
+    ``delay=0`` this is SB3's SAC.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -71,16 +69,16 @@ class GSAC(SAC):
         maximises ``sum_d w_d Q_d / M - alpha log pi`` with the criterion's mass relative to level 0,
         ``M = sum_d w_d prod_{1<=i<=d} 1 / (1 - gamma_i)`` (a learnt ``alpha`` stays at SAC's scale);
         ``"step"`` (the paper) drops the ``1 / M``. The critics' targets are the same for both.
-    :param compile_update: ``torch.compile`` the update's four computations (forward and backward; needs a
-        C++ compiler). SB3's tanh-Gaussian actor only (not gSDE).
-    :param flush_denormals: Run ``train`` with denormal floats flushed to zero (the caller's setting is
-        restored): Adam's moments of dead ReLU units decay through the denormal range, where CPU arithmetic
-        is many times slower.
+    :param compile_update: ``torch.compile`` the update's four computations (needs a C++ compiler; not gSDE).
+    :param flush_denormals: Run ``train`` with denormal floats flushed to zero (Adam's moments of dead ReLU
+        units decay through the denormal range, where CPU arithmetic is many times slower).
     :param matmul_precision: Internal precision of the float32 matrix products of ``train`` (the caller's
         setting is restored): None leaves torch's setting; ``"ieee"`` full float32; ``"bf16"`` (CPU with
         AVX512-BF16 or AMX) bfloat16-rounded inputs, float32 accumulation; ``"tf32"`` (CUDA) TensorFloat-32.
     :param n_steps: Window length of the exact delayed n-step targets (``DelayedNStepReplayBuffer``);
         not supported with dict observations.
+    :param terminal_targets: After a termination ``"cut"`` (SAC's: nothing) or ``"absorbing"``: an absorbing
+        state paying ``(1 - gamma_0) r`` per step (``r`` the last reward; level 0 keeps SAC's target).
     :param fast_update: Deprecated, no effect: GSAC has one update (the former fast step).
 
     Why the defaults are what they are, with the measurements: ``docs/gsac.md``.
@@ -123,6 +121,7 @@ class GSAC(SAC):
         replay_buffer_kwargs: dict[str, Any] | None = None,
         optimize_memory_usage: bool = False,
         n_steps: int = 1,
+        terminal_targets: str = "cut",
         ent_coef: str | float = "auto",
         target_update_interval: int = 1,
         target_entropy: str | float = "auto",
@@ -145,6 +144,7 @@ class GSAC(SAC):
         self.critic_layout = check_choice(critic_layout, "critic_layout", CRITIC_LAYOUTS)
         self.normalize_levels = check_bool(normalize_levels, "normalize_levels")
         self.entropy_scale = check_choice(entropy_scale, "entropy_scale", ENTROPY_SCALES)
+        self.terminal_targets = check_choice(terminal_targets, "terminal_targets", TERMINAL_TARGETS)
         self.compile_update = check_bool(compile_update, "compile_update")
         self.flush_denormals = check_bool(flush_denormals, "flush_denormals")
         if fast_update is not None:
@@ -210,6 +210,7 @@ class GSAC(SAC):
         # normalised levels train q_d = Q_d * prod_{1<=i<=d} (1 - gamma_i) (level 0: SAC's critic unchanged)
         self._level_scales = as_tensor(level_scales(self.gammas, self.normalize_levels))
         self._delay_weights = as_tensor(self.delay_weights)
+        self._gains = as_tensor(self.discount.absorbing_gains())  # (1 - gamma_0) m_d - 1
         self._actor_levels = [level for level, weight in enumerate(self.delay_weights) if weight != 0.0]
         self._actor_value_scale = actor_value_scale(self.discount, self.entropy_scale)  # "mass": 1 / M
 
@@ -223,13 +224,14 @@ class GSAC(SAC):
         """``min_j Q_{d,j}(s, a)`` of every level in reward units, ``(D+1, B)`` (critic, not its target)."""
         return self.critic(observations, actions).min(dim=1).values / self._level_scales[:, None]
 
-    def _level_terms(self, replay_data: Any) -> tuple[th.Tensor, th.Tensor]:
-        """Per-level rewards ``(B, D+1)`` and bootstrap weights ``(B or 1, D+1, D+1)`` of a batch."""
-        level_rewards = getattr(replay_data, "level_rewards", None)
-        if level_rewards is not None:
-            return level_rewards, replay_data.bootstrap_weights
-        # one step: sum_{t<1} Phi_d(t) r_t = r for every level, Gamma^1 = Gamma
-        return replay_data.rewards.expand(-1, self.delay + 1), self._gamma_matrix.unsqueeze(0)
+    def _level_terms(self, replay_data: Any) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Per-level rewards ``(B, D+1)``, bootstrap weights ``(B or 1, D+1, D+1)`` and absorbing terms
+        ``(B, D+1)`` (what an absorbing termination adds, ``DelayedReplayBufferSamples``) of a batch."""
+        if getattr(replay_data, "level_rewards", None) is not None:
+            return replay_data.level_rewards, replay_data.bootstrap_weights, replay_data.absorbing_terms
+        # one step: sum_{t<1} Phi_d(t) r_t = r for every level, Gamma^1 = Gamma; absorbing: r * g_d
+        rewards = replay_data.rewards
+        return rewards.expand(-1, self.delay + 1), self._gamma_matrix.unsqueeze(0), rewards * self._gains
 
     def _critic_targets(
         self,
@@ -242,7 +244,7 @@ class GSAC(SAC):
 
         ``next_actions`` and ``next_log_prob`` (``(B, A)``, ``(B,)``): the actor's sample at the next
         observations, drawn here when not given."""
-        level_rewards, bootstrap_weights = self._level_terms(replay_data)
+        level_rewards, bootstrap_weights, absorbing_terms = self._level_terms(replay_data)
         if next_actions is None or next_log_prob is None:
             next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
         # V_i(s') = min_j Qbar_{i,j}(s', a') - alpha * log pi(a'|s'),  (D+1, B)
@@ -251,6 +253,8 @@ class GSAC(SAC):
         next_values = next_min_q - ent_coef * next_log_prob.reshape(1, -1)
         # target_d = R_d + (1 - terminated) * sum_{i<=d} W[i, d] * V_i(s_k),  (B, D+1)
         bootstrap = th.matmul(next_values.T.unsqueeze(1), bootstrap_weights).squeeze(1)
+        if self.terminal_targets == "absorbing":  # + terminated * r_last (g Gamma^{k-1})_d; level 0: + 0
+            level_rewards = level_rewards + replay_data.dones * absorbing_terms
         return level_rewards + (1 - replay_data.dones) * bootstrap
 
     # ------------------------------------------------------------------------------------------
@@ -441,5 +445,5 @@ class GSAC(SAC):
 
     def _excluded_save_params(self) -> list[str]:
         # tensors and objects rebuilt by _setup_model from delay, gammas and delay_weights
-        rebuilt = ["discount", "_gamma_matrix", "_level_scales", "_delay_weights", "_actor_levels"]
+        rebuilt = ["discount", "_gamma_matrix", "_level_scales", "_delay_weights", "_actor_levels", "_gains"]
         return [*super()._excluded_save_params(), *rebuilt, "_actor_value_scale", "_update_cache"]

@@ -69,6 +69,9 @@ def check_delay_weights(delay_weights: Sequence[float] | None, gammas: Sequence[
 #: Weight of the actor's entropy term: per step of reward (the paper) or per unit of criterion mass.
 ENTROPY_SCALES = ("step", "mass")
 
+#: The value after a termination: none (SAC's, "cut"), or an absorbing state paying its last reward on.
+TERMINAL_TARGETS = ("cut", "absorbing")
+
 
 def check_bool(value: Any, name: str) -> bool:
     if not isinstance(value, (bool, np.bool_)):
