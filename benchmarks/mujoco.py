@@ -65,7 +65,7 @@ RESUME_SEED_STRIDE = 1_000_003
 #: Keys that may differ between ``sac.yml`` and ``gsac.yml`` for the same env (they only exist for GSAC).
 GSAC_ONLY_KEYS = frozenset(
     {"delay", "gammas", "delay_weights", "delayed_update_ratio", "critic_layout", "normalize_levels",
-     "entropy_scale"}
+     "entropy_scale", "terminal_targets"}
 )  # fmt: skip
 
 

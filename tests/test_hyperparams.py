@@ -33,7 +33,7 @@ ENVS = [
     "sb3_delayed/UMaze-v0",
 ]
 MUJOCO = ["Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5", "Humanoid-v5"]
-DELAY_KEYS = {"delay", "gammas", "delay_weights", "delayed_update_ratio", "entropy_scale"}
+DELAY_KEYS = {"delay", "gammas", "delay_weights", "delayed_update_ratio", "entropy_scale", "terminal_targets"}
 FILE_SETS = ["", "paper/"]
 
 
