@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Sequence
 
@@ -75,12 +76,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"sb3-delayed: error: unknown command {command!r} (choose from {choices})", file=sys.stderr)
         return 2
 
+    from gymnasium.error import Error as GymError
+
     from sb3_delayed.zoo.hyperparams import HyperparameterError
 
     try:
         COMMANDS[command](arguments)
     except HyperparameterError as error:
         print(f"sb3-delayed {command}: error: {error}", file=sys.stderr)
+        return 2
+    except (ValueError, GymError) as error:
+        # bad input met inside rl_zoo3 or an algorithm (an unknown env id, a refused hyperparameter): one
+        # line; SB3_DELAYED_TRACEBACK=1 shows where it came from
+        if os.environ.get("SB3_DELAYED_TRACEBACK"):
+            raise
+        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        message = message.replace(", you maybe meant 'no close match found...'?", "")  # rl_zoo3's, for none
+        print(f"sb3-delayed {command}: error: {message}", file=sys.stderr)
         return 2
     except SystemExit as exit_:  # argparse's --help and usage errors
         return exit_.code if isinstance(exit_.code, int) else 1

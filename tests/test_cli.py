@@ -168,3 +168,19 @@ def test_demo_trains_evaluates_solves_and_plots(tmp_path, capsys):
     ]
     for path in result.figures:
         assert path.parent == tmp_path / "demo" and path.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    "arguments, expected",
+    [
+        (["train", "--algo", "gsac", "--env", "NoSuchEnv-v0"], "NoSuchEnv-v0 not found in gym registry"),
+        (["train", "--algo", "gsac", "--env", "Pendulum-v1", "-params", "delay:-1"], "delay must be >= 0"),
+    ],
+    ids=["unknown-env", "refused-hyperparameter"],
+)
+def test_bad_input_is_one_line_not_a_traceback(arguments, expected, tmp_path, capsys):
+    assert main([*arguments, "-n", "10", "-f", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.startswith("sb3-delayed train: error:")]
+    assert len(lines) == 1 and expected in lines[0], err
+    assert "Traceback" not in err
