@@ -84,12 +84,6 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # Phi_0 + 0.1 Phi_1: the far goal from every contested cell (criteria screen) with the current step
     # weighing 10 times more than under Phi_1 (the MuJoCo diagnosis of Ant)
     "gsac_w01": ("gsac", {"entropy_scale": "mass", "delay_weights": [1.0, 0.1]}),
-    # the same with the stationary candidate for goals paid once: a termination enters an absorbing state
-    # paying (1 - gamma_0) r per step, so arriving sooner is better at every level
-    "gsac_w01_absorbing": (
-        "gsac",
-        {"entropy_scale": "mass", "delay_weights": [1.0, 0.1], "terminal_targets": "absorbing"},
-    ),
 }
 ALGOS = tuple(ARMS)
 #: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the
@@ -104,7 +98,6 @@ ALGO_NAMES = {
     "gsac_mass_n8": "GSAC (D=1, mass, n=8)",
     "gsac_n16": "GSAC (D=1, n=16)",
     "gsac_w01": "GSAC (D=1, mass, Phi_0 + 0.1 Phi_1)",
-    "gsac_w01_absorbing": "GSAC (D=1, mass, Phi_0 + 0.1 Phi_1, absorbing terminal)",
 }
 DELAY_KEYS = (
     "delay",
