@@ -48,6 +48,8 @@ class PerCellEvaluation:
         policy heads even when it does not arrive within the time limit
     :param episodes_per_cell: episodes run from each cell (per seed, once averaged)
     :param n_seeds: how many evaluations were averaged into this one
+    :param arrival_step: per start cell, the mean step (1 = the first) at which the episodes that reached a
+        goal reached it (``NaN`` where none did); None for files written before it was measured
     """
 
     env_id: str
@@ -59,6 +61,7 @@ class PerCellEvaluation:
     n_seeds: int = 1
     nearer_share: dict[str, np.ndarray] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
+    arrival_step: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -83,6 +86,7 @@ class PerCellEvaluation:
             },
             episodes_per_cell=self.episodes_per_cell,
             n_seeds=self.n_seeds,
+            **({} if self.arrival_step is None else {"arrival_step": self.arrival_step}),
         )
 
     @classmethod
@@ -103,6 +107,7 @@ class PerCellEvaluation:
                 },
                 episodes_per_cell=int(data["episodes_per_cell"]),
                 n_seeds=int(data["n_seeds"]),
+                arrival_step=data["arrival_step"] if "arrival_step" in data else None,
             )
 
     @classmethod
@@ -126,7 +131,20 @@ class PerCellEvaluation:
             },
             episodes_per_cell=first.episodes_per_cell,
             n_seeds=sum(e.n_seeds for e in evaluations),
+            arrival_step=_mean_defined([e.arrival_step for e in evaluations]),
         )
+
+
+def _mean_defined(grids: Sequence[np.ndarray | None]) -> np.ndarray | None:
+    """Cell-wise mean of the defined (non-NaN) entries of the grids; NaN where none is; None if any grid
+    is None (an evaluation without arrival steps)."""
+    if any(grid is None for grid in grids):
+        return None
+    stacked = np.stack(grids)
+    defined = ~np.isnan(stacked)
+    counts = defined.sum(axis=0)
+    totals = np.where(defined, stacked, 0.0).sum(axis=0)
+    return np.where(counts > 0, totals / np.maximum(counts, 1), np.nan)
 
 
 def evaluate_per_cell(
@@ -165,6 +183,7 @@ def evaluate_per_cell(
     vec_env = DummyVecEnv([lambda: Monitor(wrapper)])
 
     mean_return = np.full(maze_map.shape, np.nan)
+    arrival_step = np.full(maze_map.shape, np.nan)
     goal_share = {goal: np.full(maze_map.shape, np.nan) for goal in GOALS}
     nearer_share = {goal: np.full(maze_map.shape, np.nan) for goal in GOALS}
     for index, cell in enumerate(tqdm(cells, desc=f"per-cell {env_id}", disable=not progress_bar)):
@@ -172,12 +191,24 @@ def evaluate_per_cell(
         vec_env.seed(seed + index)
         ends: list[str | None] = []
         nearest: list[str | None] = []
+        arrivals: list[int | None] = []
+        episode: dict[str, int | None] = {"arrival": None}
 
         def record_goal(
-            local_vars: dict[str, Any], _globals: dict[str, Any], ends: list = ends, nearest: list = nearest
+            local_vars: dict[str, Any],
+            _globals: dict[str, Any],
+            ends: list = ends,
+            nearest: list = nearest,
+            arrivals: list = arrivals,
+            episode: dict = episode,
         ) -> None:
+            info = local_vars["info"]
+            if episode["arrival"] is None and info.get("goal") is not None:
+                # the first step whose info names a goal is the arrival (the held steps after it name it too)
+                episode["arrival"] = int(local_vars["current_lengths"][local_vars["i"]])
             if local_vars["done"]:
-                info = local_vars["info"]
+                arrivals.append(episode["arrival"])
+                episode["arrival"] = None
                 ends.append(info.get("goal"))
                 # where the ball stopped: the goal nearer along the maze (the reached one if any)
                 end_cell = tuple(
@@ -200,6 +231,8 @@ def evaluate_per_cell(
             callback=record_goal,
         )
         mean_return[cell] = np.mean(returns)
+        reached = [step for step in arrivals if step is not None]
+        arrival_step[cell] = np.mean(reached) if reached else np.nan
         for goal in GOALS:
             goal_share[goal][cell] = np.mean([end == goal for end in ends])
             nearer_share[goal][cell] = np.mean([end == goal for end in nearest])
@@ -212,6 +245,7 @@ def evaluate_per_cell(
         goal_share=goal_share,
         nearer_share=nearer_share,
         episodes_per_cell=episodes_per_cell,
+        arrival_step=arrival_step,
     )
 
 

@@ -217,3 +217,28 @@ def test_benchmark_run_lock(tmp_path):
     (tmp_path / "stale").mkdir()
     (tmp_path / "stale" / "running.pid").write_text("999999999")  # no such process
     assert mazes.claim_run(tmp_path / "stale")
+
+
+def test_arrival_steps_follow_the_distance_to_the_goal(tmp_path):
+    """The scripted controller reaches the best goal later from farther cells; standing still reaches none."""
+    env_id = "sb3_delayed/SMaze-v0"
+    evaluation = evaluate_per_cell(ScriptedModel(env_id, "best"), env_id, episodes_per_cell=2)
+    maze = gym.make(env_id).unwrapped
+    cells = [cell for cell in maze.start_cells() if cell not in maze.goal_cells.values()]
+    distances = np.array([maze.goal_distances["best"][cell] for cell in cells])
+    steps = np.array([evaluation.arrival_step[cell] for cell in cells])
+    assert np.all(np.isfinite(steps)) and np.all(steps >= 1)
+    # about 4 steps a cell at full speed (action_repeat): strictly later from every farther cell
+    order = np.argsort(distances, kind="stable")
+    farther = np.diff(distances[order]) > 0
+    assert np.all(np.diff(steps[order])[farther] > 0)
+    assert steps.max() < 100  # the registered time limit
+    still = evaluate_per_cell(StandStill(), env_id, episodes_per_cell=1)
+    assert np.all(np.isnan([still.arrival_step[cell] for cell in cells]))
+    # saved, loaded and averaged (a cell reached in one evaluation only keeps that one's step)
+    evaluation.save(tmp_path / "grid.npz")
+    loaded = PerCellEvaluation.load(tmp_path / "grid.npz")
+    np.testing.assert_array_equal(loaded.arrival_step, evaluation.arrival_step)
+    mean = PerCellEvaluation.average([evaluation, still])
+    for cell in cells:
+        assert mean.arrival_step[cell] == evaluation.arrival_step[cell]
