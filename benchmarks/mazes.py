@@ -675,7 +675,8 @@ def contested_cells(out_dir: Path) -> dict[str, list[tuple[int, int]]]:
 
 def run_metrics(grid: PerCellEvaluation, contested: list[tuple[int, int]]) -> dict[str, float]:
     """One run's share of episodes reaching the best goal from the contested cells (absent without
-    contested cells), share reaching some goal (all cells) and mean return (all cells)."""
+    contested cells), share reaching some goal (all cells), mean return (all cells) and mean arrival step
+    (absent for evaluations written before arrival steps were measured)."""
     free = np.isfinite(grid.mean_return)
     reached = grid.goal_share["best"] + grid.goal_share["deceptive"]
     metrics = {}
@@ -683,6 +684,9 @@ def run_metrics(grid: PerCellEvaluation, contested: list[tuple[int, int]]) -> di
         metrics["contested_best"] = float(np.mean([grid.goal_share["best"][cell] for cell in contested]))
     metrics["any_goal"] = float(np.mean(reached[free]))
     metrics["return"] = float(np.mean(grid.mean_return[free]))
+    # the mean arrival step over the cells some episode reached a goal from (evaluations that measured it)
+    if grid.arrival_step is not None and np.any(np.isfinite(grid.arrival_step)):
+        metrics["arrival_step"] = float(np.nanmean(grid.arrival_step))
     return metrics
 
 
@@ -700,7 +704,7 @@ def mean_ci_text(per_run: dict[str, list[float]]) -> dict[str, str]:
 
 def metrics_over_runs(runs: list[tuple[PerCellEvaluation, list[tuple[int, int]]]]) -> dict[str, str]:
     """``"mean [low, high]"`` over runs of :func:`run_metrics`, each run with its maze's contested cells."""
-    per_run: dict[str, list[float]] = {"contested_best": [], "any_goal": [], "return": []}
+    per_run: dict[str, list[float]] = {"contested_best": [], "any_goal": [], "return": [], "arrival_step": []}
     for grid, contested in runs:
         for name, value in run_metrics(grid, contested).items():
             per_run[name].append(value)
@@ -855,14 +859,14 @@ def summary_markdown(
     """The summary as Markdown tables (per maze and arm, then per arm over both mazes), for the docs."""
     header = (
         "| {first} | arm | {runs} | best goal from the contested cells | some goal (all cells) "
-        "| mean 100-step return |\n|---|---|---|---|---|---|\n"
+        "| mean 100-step return | mean arrival step |\n|---|---|---|---|---|---|---|\n"
     )
     lines = [f"<!-- {command} -->\n", f"Per maze, {steps or 'any number of'} steps:\n\n"]
     lines.append(header.format(first="maze", runs="seeds"))
     for row in summary_rows:
         lines.append(
             f"| {row['maze']} | {ALGO_NAMES[row['algo']]} | {row['seeds']} | {row['contested_best']} "
-            f"| {row['any_goal']} | {row['return']} |\n"
+            f"| {row['any_goal']} | {row['return']} | {row.get('arrival_step', '')} |\n"
         )
     if pooled:
         lines.append("\nBoth mazes together (each run weighs the same; U = UMaze, S = SMaze seeds):\n\n")
@@ -870,7 +874,7 @@ def summary_markdown(
         for row in pooled:
             lines.append(
                 f"| both | {ALGO_NAMES[row['algo']]} | {row['runs']} | {row['contested_best']} "
-                f"| {row['any_goal']} | {row['return']} |\n"
+                f"| {row['any_goal']} | {row['return']} | {row.get('arrival_step', '')} |\n"
             )
     lines.append(cell_table)
     return "".join(lines)

@@ -70,7 +70,7 @@ def test_a_larger_budget_extends_the_run_and_keeps_the_smaller_budgets_evaluatio
         assert [(row["algo"], row["seeds"]) for row in summary] == [("gsac_mass", "0")], steps
         table = (tmp_path / "summary.md").read_text().splitlines()
         row = summary[0]
-        metrics = f"{row['contested_best']} | {row['any_goal']} | {row['return']}"
+        metrics = f"{row['contested_best']} | {row['any_goal']} | {row['return']} | {row['arrival_step']}"
         expected = f"| UMaze | GSAC (D=1, mass) | 0 | {metrics} |"
         assert expected in table and f"Per maze, {steps} steps:" in table
         assert not any(line.startswith("| both") for line in table)  # one maze only: no pooled row
