@@ -1,0 +1,180 @@
+"""Does a trained maze agent stall in front of a goal it could enter? Two measurements per run.
+
+For the newest checkpoint of every run of a ``benchmarks/mazes.py`` results folder
+(``models/<maze>/<arm>/seed_<s>/step_<n>.zip``):
+
+1. **Distance over an episode.** From every free cell that is not a goal, deterministic episodes of the
+   registered length: at each step the ball's distance along the maze (in cells, ``goal_distances``) to
+   the nearest goal, and when a goal is reached. A stall is time spent next to a goal (distance <= 1)
+   without entering it: ``steps_adjacent_before_arrival`` (or to the time limit when it never arrives).
+2. **"Enter now" against "wait".** At every visited state next to a goal (distance <= 1, not yet
+   arrived): the actor's criterion (GSAC: ``scale * sum_d w_d min_j Q_{d,j}``; SAC: ``min_j Q_j``) and each
+   level's value for the scripted action that enters that goal (``expert_action``) and for the zero
+   action (wait). ``margin = enter - wait``: negative where the agent's own values say waiting is better.
+
+Usage::
+
+    python benchmarks/maze_stall.py --out results/mazes_once_100k
+    python benchmarks/maze_stall.py --out results/mazes_once_100k --arms gsac_w01 --seeds 0
+
+Writes ``stall/episodes.csv`` (one row per episode), ``stall/margins.csv`` (one row per state next to a
+goal) and ``stall/distance.png`` (median distance to the nearest goal over the episode, per arm) in the
+results folder, each CSV headed by the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+if __package__ in (None, ""):  # run as a script: import the repository's benchmarks package
+    _here = Path(__file__).resolve().parent
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _here]
+    sys.path.insert(0, str(_here.parent))
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+import torch as th  # noqa: E402
+
+import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
+from benchmarks._common import atomic_save, level_values, read_json, write_commented_csv  # noqa: E402
+from benchmarks.maze_diagnostics import model_levels  # noqa: E402
+from benchmarks.mazes import ALGO_NAMES, MAZES, arm_class  # noqa: E402
+
+EPISODE_COLUMNS = [
+    "maze", "arm", "seed", "checkpoint_steps", "row", "col", "episode", "goal", "arrival_step",
+    "steps_adjacent_before_arrival", "start_distance_nearest",
+]  # fmt: skip
+MARGIN_COLUMNS = [
+    "maze", "arm", "seed", "checkpoint_steps", "row", "col", "episode", "step", "goal", "distance",
+    "criterion_enter", "criterion_wait", "margin", "level_margins",
+]  # fmt: skip
+
+
+def newest_checkpoints(out_dir: Path, arms: list[str] | None, seeds: list[int] | None):
+    """``(maze, arm, seed, steps, path)`` of the newest ``step_<n>.zip`` of every chosen run."""
+    for seed_dir in sorted(out_dir.glob("models/*/*/seed_*")):
+        maze, arm, seed = seed_dir.parent.parent.name, seed_dir.parent.name, int(seed_dir.name.split("_")[1])
+        if (arms and arm not in arms) or (seeds and seed not in seeds) or maze not in MAZES:
+            continue
+        found = (re.fullmatch(r"step_(\d+)", path.stem) for path in seed_dir.glob("step_*.zip"))
+        steps = [int(match.group(1)) for match in found if match]
+        if steps:
+            yield maze, arm, seed, max(steps), seed_dir / f"step_{max(steps)}.zip"
+
+
+def criterion(model: Any, observation: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The actor's value term and every level's value (reward units) for ``actions`` at one state."""
+    _, weights, scale = model_levels(model)
+    levels = level_values(model, np.repeat(observation[None], len(actions), axis=0), actions)  # (D+1, n)
+    return scale * (weights @ levels), levels
+
+
+def measure_run(model: Any, env_id: str, env_kwargs: dict, episodes: int, head: dict) -> tuple[list, list]:
+    """Episode rows and margin rows of one model (see the module docstring)."""
+    env = gym.make(env_id, **env_kwargs)
+    maze = env.unwrapped
+    time_limit = env.spec.max_episode_steps  # the registered episode length
+    goals = list(maze.goal_cells)
+    episode_rows, margin_rows = [], []
+    cells = [cell for cell in maze.start_cells() if cell not in maze.goal_cells.values()]
+    for index, cell in enumerate(cells):
+        for episode in range(episodes):
+            observation, _ = env.reset(seed=10_000 * index + episode, options={"reset_cell": cell})
+            arrival, goal, adjacent, start_distance = None, None, 0, None
+            for step in range(1, time_limit + 1):
+                here = tuple(int(v) for v in maze.maze.cell_xy_to_rowcol(observation[:2]))
+                distances = {name: int(maze.goal_distances[name][here]) for name in goals}
+                nearest = min(goals, key=lambda name: distances[name])
+                start_distance = distances[nearest] if start_distance is None else start_distance
+                if distances[nearest] <= 1:
+                    adjacent += 1
+                    enter = maze.expert_action(observation, nearest)
+                    values, levels = criterion(model, observation, np.stack([enter, np.zeros(2, np.float32)]))
+                    margin_rows.append(
+                        {**head, "row": cell[0], "col": cell[1], "episode": episode, "step": step,
+                         "goal": nearest, "distance": distances[nearest], "criterion_enter": values[0],
+                         "criterion_wait": values[1], "margin": values[0] - values[1],
+                         "level_margins": " ".join(f"{v:.4g}" for v in levels[:, 0] - levels[:, 1])}
+                    )  # fmt: skip
+                action, _ = model.predict(observation, deterministic=True)
+                observation, _, terminated, truncated, info = env.step(action)
+                if info.get("goal") is not None:
+                    arrival, goal = step, info["goal"]
+                    break
+                if terminated or truncated:
+                    break
+            episode_rows.append(
+                {**head, "row": cell[0], "col": cell[1], "episode": episode, "goal": goal or "",
+                 "arrival_step": arrival if arrival is not None else "",
+                 "steps_adjacent_before_arrival": adjacent, "start_distance_nearest": start_distance}
+            )  # fmt: skip
+    env.close()
+    return episode_rows, margin_rows
+
+
+def plot_distance(episodes_by_arm: dict[str, list[dict]], path: Path) -> None:
+    """Share of episodes that have arrived, over the start's distance to the nearest goal, per arm."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for arm, rows in episodes_by_arm.items():
+        distances = sorted({int(row["start_distance_nearest"]) for row in rows})
+        arrived = [np.mean([row["goal"] != "" for row in rows if int(row["start_distance_nearest"]) == d])
+                   for d in distances]  # fmt: skip
+        waited = [np.mean([row["steps_adjacent_before_arrival"] for row in rows
+                           if int(row["start_distance_nearest"]) == d]) for d in distances]  # fmt: skip
+        axes[0].plot(distances, arrived, marker="o", label=ALGO_NAMES.get(arm, arm))
+        axes[1].plot(distances, waited, marker="o", label=ALGO_NAMES.get(arm, arm))
+    axes[0].set_xlabel("start: cells to the nearest goal")
+    axes[0].set_ylabel("share of episodes reaching a goal")
+    axes[1].set_xlabel("start: cells to the nearest goal")
+    axes[1].set_ylabel("steps next to a goal before arriving\n(or to the time limit)")
+    axes[0].legend(fontsize=7)
+    figure.suptitle("Stalling in front of a goal (deterministic policy, every start cell)", fontsize=10)
+    figure.tight_layout()
+    atomic_save(path, lambda target: figure.savefig(target, format="png", dpi=120))
+    plt.close(figure)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True, help="a benchmarks/mazes.py results folder")
+    parser.add_argument("--arms", nargs="+", default=None, help="default: every arm with a checkpoint")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None)
+    parser.add_argument("--episodes", type=int, default=2, help="episodes per start cell")
+    args = parser.parse_args(argv)
+    command = "python benchmarks/maze_stall.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    env_kwargs = read_json(args.out / "env_kwargs.json") or {}
+    th.set_num_threads(1)
+    all_episodes, all_margins, by_arm = [], [], {}
+    for maze, arm, seed, steps, path in newest_checkpoints(args.out, args.arms, args.seeds):
+        model = arm_class(arm).load(str(path), device="cpu")
+        head = {"maze": maze, "arm": arm, "seed": seed, "checkpoint_steps": steps}
+        episodes, margins = measure_run(model, MAZES[maze], env_kwargs, args.episodes, head)
+        all_episodes += episodes
+        all_margins += margins
+        by_arm.setdefault(arm, []).extend(episodes)
+        arrived = np.mean([row["goal"] != "" for row in episodes])
+        negative = np.mean([row["margin"] < 0 for row in margins]) if margins else float("nan")
+        print(
+            f"{maze} {arm} seed {seed} at {steps}: arrived in {arrived:.0%} of {len(episodes)} episodes; "
+            f"waiting rated above entering at {negative:.0%} of {len(margins)} states next to a goal"
+        )
+    if not all_episodes:
+        raise SystemExit(f"no checkpoint under {args.out / 'models'}")
+    stall = args.out / "stall"
+    stall.mkdir(exist_ok=True)
+    write_commented_csv(stall / "episodes.csv", all_episodes, EPISODE_COLUMNS, command)
+    write_commented_csv(stall / "margins.csv", all_margins, MARGIN_COLUMNS, command)
+    plot_distance(by_arm, stall / "distance.png")
+
+
+if __name__ == "__main__":
+    main()

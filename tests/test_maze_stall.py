@@ -1,0 +1,58 @@
+"""benchmarks/maze_stall.py on a tiny model: one row per episode, margins where the ball is next to a goal."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch as th
+
+from benchmarks import maze_stall
+from sb3_delayed import GSAC
+
+
+def read_rows(path):
+    with open(path) as handle:
+        assert handle.readline().startswith("# python benchmarks/maze_stall.py")
+        return list(csv.DictReader(handle))
+
+
+def test_stall_measurements_of_a_tiny_model(tmp_path):
+    model = GSAC(
+        "MlpPolicy", "sb3_delayed/UMaze-v0", policy_kwargs={"net_arch": [8]}, learning_starts=10, seed=0
+    )
+    model.learn(20)
+    run = tmp_path / "models" / "UMaze" / "gsac_w01" / "seed_0"
+    run.mkdir(parents=True)
+    model.save(run / "step_20.zip")
+    (tmp_path / "env_kwargs.json").write_text(json.dumps({"goal_payment": "once"}))
+    maze_stall.main(["--out", str(tmp_path), "--episodes", "1"])
+
+    episodes = read_rows(tmp_path / "stall" / "episodes.csv")
+    maze = model.get_env().envs[0].unwrapped
+    starts = [cell for cell in maze.start_cells() if cell not in maze.goal_cells.values()]
+    assert len(episodes) == len(starts)
+    assert {(int(row["row"]), int(row["col"])) for row in episodes} == set(starts)
+    for row in episodes:
+        assert row["goal"] in ("", "best", "deceptive")
+        assert (row["arrival_step"] == "") == (row["goal"] == "")
+    margins = read_rows(tmp_path / "stall" / "margins.csv")
+    assert margins  # the cells next to a goal start there
+    for row in margins:
+        assert int(row["distance"]) <= 1
+        assert float(row["margin"]) == pytest.approx(
+            float(row["criterion_enter"]) - float(row["criterion_wait"])
+        )
+    assert (tmp_path / "stall" / "distance.png").is_file()
+
+
+def test_the_criterion_is_gsacs_actor_term():
+    model = GSAC("MlpPolicy", "sb3_delayed/UMaze-v0", policy_kwargs={"net_arch": [8]}, seed=1)
+    observation = np.array([0.5, -0.5, 0.0, 0.0], dtype=np.float32)
+    actions = np.array([[1.0, 0.0], [0.0, 0.0]], dtype=np.float32)
+    values, levels = maze_stall.criterion(model, observation, actions)
+    with th.no_grad():
+        obs = th.as_tensor(np.repeat(observation[None], 2, axis=0))
+        expected = model._actor_value_term(model.level_values(obs, th.as_tensor(actions)))
+    np.testing.assert_allclose(values, expected.numpy(), rtol=1e-6)
+    assert levels.shape == (2, 2)
