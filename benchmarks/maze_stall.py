@@ -56,7 +56,7 @@ MARGIN_COLUMNS = [
 
 def newest_checkpoints(out_dir: Path, arms: list[str] | None, seeds: list[int] | None):
     """``(maze, arm, seed, steps, path)`` of the newest ``step_<n>.zip`` of every chosen run."""
-    for seed_dir in sorted(out_dir.glob("models/*/*/seed_*")):
+    for seed_dir in sorted(path for path in out_dir.glob("models/*/*/seed_*") if path.is_dir()):
         maze, arm, seed = seed_dir.parent.parent.name, seed_dir.parent.name, int(seed_dir.name.split("_")[1])
         if (arms and arm not in arms) or (seeds and seed not in seeds) or maze not in MAZES:
             continue
@@ -117,7 +117,8 @@ def measure_run(model: Any, env_id: str, env_kwargs: dict, episodes: int, head: 
 
 
 def plot_distance(episodes_by_arm: dict[str, list[dict]], path: Path) -> None:
-    """Share of episodes that have arrived, over the start's distance to the nearest goal, per arm."""
+    """Share of episodes that arrive, and steps next to a goal before arriving, over the start's distance
+    to the nearest goal, one line per maze and arm (labels as keys)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -130,8 +131,8 @@ def plot_distance(episodes_by_arm: dict[str, list[dict]], path: Path) -> None:
                    for d in distances]  # fmt: skip
         waited = [np.mean([row["steps_adjacent_before_arrival"] for row in rows
                            if int(row["start_distance_nearest"]) == d]) for d in distances]  # fmt: skip
-        axes[0].plot(distances, arrived, marker="o", label=ALGO_NAMES.get(arm, arm))
-        axes[1].plot(distances, waited, marker="o", label=ALGO_NAMES.get(arm, arm))
+        axes[0].plot(distances, arrived, marker="o", label=arm)
+        axes[1].plot(distances, waited, marker="o", label=arm)
     axes[0].set_xlabel("start: cells to the nearest goal")
     axes[0].set_ylabel("share of episodes reaching a goal")
     axes[1].set_xlabel("start: cells to the nearest goal")
@@ -160,7 +161,7 @@ def main(argv: list[str] | None = None) -> None:
         episodes, margins = measure_run(model, MAZES[maze], env_kwargs, args.episodes, head)
         all_episodes += episodes
         all_margins += margins
-        by_arm.setdefault(arm, []).extend(episodes)
+        by_arm.setdefault(f"{maze} {ALGO_NAMES.get(arm, arm)}", []).extend(episodes)
         arrived = np.mean([row["goal"] != "" for row in episodes])
         negative = np.mean([row["margin"] < 0 for row in margins]) if margins else float("nan")
         print(
