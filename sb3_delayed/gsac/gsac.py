@@ -224,14 +224,12 @@ class GSAC(SAC):
         """``min_j Q_{d,j}(s, a)`` of every level in reward units, ``(D+1, B)`` (critic, not its target)."""
         return self.critic(observations, actions).min(dim=1).values / self._level_scales[:, None]
 
-    def _level_terms(self, replay_data: Any) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """Per-level rewards ``(B, D+1)``, bootstrap weights ``(B or 1, D+1, D+1)`` and absorbing terms
-        ``(B, D+1)`` (what an absorbing termination adds, ``DelayedReplayBufferSamples``) of a batch."""
+    def _level_terms(self, replay_data: Any) -> tuple[th.Tensor, th.Tensor]:
+        """Per-level rewards ``(B, D+1)`` and bootstrap weights ``(B or 1, D+1, D+1)`` of a batch."""
         if getattr(replay_data, "level_rewards", None) is not None:
-            return replay_data.level_rewards, replay_data.bootstrap_weights, replay_data.absorbing_terms
-        # one step: sum_{t<1} Phi_d(t) r_t = r for every level, Gamma^1 = Gamma; absorbing: r * g_d
-        rewards = replay_data.rewards
-        return rewards.expand(-1, self.delay + 1), self._gamma_matrix.unsqueeze(0), rewards * self._gains
+            return replay_data.level_rewards, replay_data.bootstrap_weights
+        # one step: sum_{t<1} Phi_d(t) r_t = r for every level, Gamma^1 = Gamma
+        return replay_data.rewards.expand(-1, self.delay + 1), self._gamma_matrix.unsqueeze(0)
 
     def _critic_targets(
         self,
@@ -244,7 +242,7 @@ class GSAC(SAC):
 
         ``next_actions`` and ``next_log_prob`` (``(B, A)``, ``(B,)``): the actor's sample at the next
         observations, drawn here when not given."""
-        level_rewards, bootstrap_weights, absorbing_terms = self._level_terms(replay_data)
+        level_rewards, bootstrap_weights = self._level_terms(replay_data)
         if next_actions is None or next_log_prob is None:
             next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
         # V_i(s') = min_j Qbar_{i,j}(s', a') - alpha * log pi(a'|s'),  (D+1, B)
@@ -254,6 +252,9 @@ class GSAC(SAC):
         # target_d = R_d + (1 - terminated) * sum_{i<=d} W[i, d] * V_i(s_k),  (B, D+1)
         bootstrap = th.matmul(next_values.T.unsqueeze(1), bootstrap_weights).squeeze(1)
         if self.terminal_targets == "absorbing":  # + terminated * r_last (g Gamma^{k-1})_d; level 0: + 0
+            absorbing_terms = getattr(replay_data, "absorbing_terms", None)  # the n-step buffer's
+            if absorbing_terms is None:  # one step: r * g_d (Gamma^0 = I)
+                absorbing_terms = replay_data.rewards * self._gains
             level_rewards = level_rewards + replay_data.dones * absorbing_terms
         return level_rewards + (1 - replay_data.dones) * bootstrap
 
