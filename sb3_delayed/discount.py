@@ -121,6 +121,56 @@ class DelayedDiscount:
         """
         return DelayedDiscount(self.gammas, self.gamma_power(n) @ self.weights)
 
+    def shifted_weights(self, horizon: int) -> np.ndarray:
+        """The weights of ``shifted(n)`` for n = 0..horizon-1, each row rescaled to this criterion's mass,
+        shape (horizon, D+1); row 0 is ``weights``.
+
+        Rescaling by a positive factor does not change what a policy maximises, and keeps the rows at one
+        scale (``Gamma^n @ w`` itself decays like ``gamma^n``): row n is what GSAC's actor maximises after
+        n steps of an episode under ``criterion_origin="episode"``. Computed by the recursion
+        ``w_{n+1} = Gamma @ w_n`` with the rescaling at every step (no underflow for long horizons)."""
+        horizon = int(horizon)
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        masses, mass = self.level_masses(), self.mass()
+        if not mass > 0.0:
+            raise ValueError(f"shifted weights need a positive criterion mass, got {mass} for {self!r}")
+        rows = np.empty((horizon, self.n_levels))
+        rows[0] = self.weights
+        for n in range(1, horizon):
+            shifted = self.gamma_matrix @ rows[n - 1]
+            rows[n] = shifted * (mass / float(shifted @ masses))
+        return rows
+
+    def is_time_consistent(self, horizon: int = 1000) -> bool:
+        """Whether ``shifted(n)`` is this criterion up to a positive factor for every n < ``horizon`` (a
+        geometric discount, e.g. delay 0 or weights on level 0 only): then the greedy policy of the
+        stationary criterion keeps its plan and the elapsed step carries no information."""
+        rows = self.shifted_weights(horizon)
+        return bool(np.allclose(rows, rows[0], rtol=1e-12, atol=1e-12 * np.abs(rows[0]).max()))
+
+    def rises(self, horizon: int = 1000) -> bool:
+        """Whether ``eta(t + 1) > eta(t)`` for some t < ``horizon``: a reward paid once then looks better
+        when it is paid later, and a stationary greedy agent postpones it (SPEC section 8)."""
+        return bool(np.any(np.diff(self.eta(int(horizon) + 1)) > 0.0))
+
+    def mean_delay(self) -> float:
+        """The mean of ``eta / mass`` as a distribution over t: ``sum_d w_d m_d mu_d / sum_d w_d m_d`` with
+        ``mu_d = sum_{i<=d} gamma_i / (1 - gamma_i)``, the mean of a sum of d+1 geometric delays
+        (``Phi_1`` with gammas 0.99: 198 steps). Needs a positive mass."""
+        masses, mass = self.level_masses(), self.mass()
+        if not mass > 0.0:
+            raise ValueError(f"the mean delay needs a positive criterion mass, got {mass} for {self!r}")
+        level_means = np.cumsum(self.gammas / (1.0 - self.gammas))
+        return float((self.weights * masses) @ level_means / mass)
+
+    def matched_gamma(self) -> float:
+        """The geometric discount with the same mean delay: ``gamma / (1 - gamma) = mean_delay()``, so
+        ``gamma = mu / (1 + mu)`` (``Phi_1``, gammas 0.99: 0.99497; ``Phi_0 + 0.1 Phi_1``: 0.99474). The
+        horizon-matched baseline of SPEC section 8."""
+        mean = self.mean_delay()
+        return mean / (1.0 + mean)
+
     def level_masses(self) -> np.ndarray:
         """``sum_t Phi_d(t) = prod_{i<=d} 1 / (1 - gamma_i)`` for each level d."""
         return np.cumprod(1.0 / (1.0 - self.gammas))

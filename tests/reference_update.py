@@ -24,6 +24,20 @@ def _finite(what: str, value: float) -> None:
         raise FloatingPointError(f"GSAC: {what} is {value}")
 
 
+def _actor_weights(model: GSAC, observations) -> th.Tensor:
+    """The actor's weights per sample ``(B, D+1)``: ``w``, or under ``criterion_origin="episode"`` the
+    weights of ``discount.shifted(n)`` rescaled to the mass of ``w``, n read from each observation."""
+    if not model._time_indexed:
+        return model._delay_weights[None]
+    feature = observations["elapsed_step"][:, 0] if isinstance(observations, dict) else observations[:, -1]
+    masses, mass = model.discount.level_masses(), model.discount.mass()
+    rows = []
+    for n in (feature / model._step_scale).round().long().tolist():
+        weights = model.discount.shifted(n).weights
+        rows.append(weights * mass / (weights @ masses))
+    return th.as_tensor(np.array(rows), dtype=th.float32)
+
+
 def reference_train(model: GSAC, gradient_steps: int, batch_size: int = 64) -> None:
     """One call of ``model.train(gradient_steps, batch_size)``, the straightforward way."""
     with denormals_flushed(model.flush_denormals), matmul_precision(model.matmul_precision, model.device):
@@ -91,7 +105,8 @@ def _reference_steps(model: GSAC, gradient_steps: int, batch_size: int) -> None:
         # actor loss = E[alpha * log pi(a|s) - scale * sum_d w_d min_j Q_{d,j}(s, a)]
         all_levels = model.critic(replay_data.observations, actions_pi)
         min_qf_pi = all_levels.min(dim=1).values / scales[:, None]
-        weighted_q_pi = (model._delay_weights @ min_qf_pi) * model._actor_value_scale
+        weighted_q_pi = (_actor_weights(model, replay_data.observations) * min_qf_pi.T).sum(dim=1)
+        weighted_q_pi = weighted_q_pi * model._actor_value_scale
         actor_loss = (ent_coef * log_prob - weighted_q_pi.reshape(-1, 1)).mean()
         _finite("the actor loss", actor_loss.item())
         actor_losses.append(actor_loss.item())

@@ -124,8 +124,10 @@ def test_shift_identity(k):
 
 def test_memory_does_not_grow_with_delay():
     def nbytes(buffer):
-        return sum(getattr(buffer, name).nbytes for name in ("observations", "next_observations", "actions",
-                                                              "rewards", "dones", "timeouts"))
+        return sum(
+            getattr(buffer, name).nbytes
+            for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+        )
 
     plain = ReplayBuffer(1000, OBS_SPACE, ACTION_SPACE)
     for gammas in ([0.99], [0.99, 0.98, 0.97, 0.96, 0.95]):
@@ -140,6 +142,11 @@ def test_rejects_bad_arguments():
         DelayedNStepReplayBuffer(10, OBS_SPACE, ACTION_SPACE, n_steps=2, gammas=[0.9, 1.0])
     with pytest.raises(ValueError, match="optimize_memory_usage"):
         DelayedNStepReplayBuffer(
-            10, OBS_SPACE, ACTION_SPACE, n_steps=2, gammas=[0.9], optimize_memory_usage=True,
+            10,
+            OBS_SPACE,
+            ACTION_SPACE,
+            n_steps=2,
+            gammas=[0.9],
+            optimize_memory_usage=True,
             handle_timeout_termination=False,
         )

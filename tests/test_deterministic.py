@@ -8,8 +8,15 @@ from sb3_delayed import GSAC
 
 def run(seed, critic_layout, n_steps):
     model = GSAC(
-        "MlpPolicy", "Pendulum-v1", delay=1, critic_layout=critic_layout, n_steps=n_steps, learning_starts=40,
-        batch_size=16, policy_kwargs={"net_arch": [16]}, seed=seed,
+        "MlpPolicy",
+        "Pendulum-v1",
+        delay=1,
+        critic_layout=critic_layout,
+        n_steps=n_steps,
+        learning_starts=40,
+        batch_size=16,
+        policy_kwargs={"net_arch": [16]},
+        seed=seed,
     )
     model.learn(100)
     observations = np.linspace(-1, 1, 30, dtype=np.float32).reshape(10, 3)

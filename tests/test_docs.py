@@ -69,8 +69,10 @@ def test_spec_members_have_docstrings(owner):
 def test_instance_attributes_named_by_the_spec_have_doc_comments():
     for path, names in (
         (ROOT / "sb3_delayed" / "discount.py", ["gammas", "weights"]),
-        (ROOT / "sb3_delayed" / "tabular" / "mdp.py", ["n_states", "n_actions", "transitions", "rewards",
-                                                       "initial"]),
+        (
+            ROOT / "sb3_delayed" / "tabular" / "mdp.py",
+            ["n_states", "n_actions", "transitions", "rewards", "initial"],
+        ),
     ):
         source = path.read_text()
         for name in names:

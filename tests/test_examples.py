@@ -54,9 +54,7 @@ def test_example_runs_at_a_tiny_budget(path, tmp_path):
     if "--out" in path.read_text():
         command += ["--out", str(out)]
     env = dict(os.environ, SB3_DELAYED_EXAMPLE_TINY="1", MPLBACKEND="Agg", OMP_NUM_THREADS="1")
-    completed = subprocess.run(
-        command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
-    )
+    completed = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert completed.returncode == 0, (
         f"{path.name} failed ({completed.returncode}):\n"
         f"{completed.stdout[-3000:]}\n{completed.stderr[-3000:]}"

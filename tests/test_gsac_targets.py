@@ -55,8 +55,10 @@ def q_by_hand(critic, obs, actions):
 def hand_targets(model, obs_next, rewards_per_level, bootstrap, dones, seed):
     """target_d = R_d + (1 - done) * sum_{i<=d} W[i][d] * (min_j Qbar_{i,j} / c_i - alpha log pi)."""
     gammas = model.gammas
-    scales = [float(np.prod([1.0 - g for g in gammas[1 : i + 1]])) if model.normalize_levels else 1.0
-              for i in range(len(gammas))]
+    scales = [
+        float(np.prod([1.0 - g for g in gammas[1 : i + 1]])) if model.normalize_levels else 1.0
+        for i in range(len(gammas))
+    ]
     alpha = float(model.ent_coef_tensor)
     th.manual_seed(seed)
     with th.no_grad():
@@ -65,8 +67,10 @@ def hand_targets(model, obs_next, rewards_per_level, bootstrap, dones, seed):
     batch = obs_next.shape[0]
     targets = np.zeros((batch, len(gammas)))
     for b in range(batch):
-        values = [min(float(q[b]) for q in q_target[i]) / scales[i] - alpha * float(next_log_prob[b])
-                  for i in range(len(gammas))]
+        values = [
+            min(float(q[b]) for q in q_target[i]) / scales[i] - alpha * float(next_log_prob[b])
+            for i in range(len(gammas))
+        ]
         for d in range(len(gammas)):
             tail = sum(bootstrap[b][i][d] * values[i] for i in range(d + 1))
             targets[b, d] = rewards_per_level[b][d] + (1.0 - dones[b]) * tail
@@ -75,8 +79,17 @@ def hand_targets(model, obs_next, rewards_per_level, bootstrap, dones, seed):
 
 def make_model(delay, gammas, normalize, layout="separate", n_steps=1, **kwargs):
     model = GSAC(
-        "MlpPolicy", "Pendulum-v1", delay=delay, gammas=gammas, normalize_levels=normalize,
-        critic_layout=layout, ent_coef=0.3, n_steps=n_steps, policy_kwargs=NET, seed=0, **kwargs,
+        "MlpPolicy",
+        "Pendulum-v1",
+        delay=delay,
+        gammas=gammas,
+        normalize_levels=normalize,
+        critic_layout=layout,
+        ent_coef=0.3,
+        n_steps=n_steps,
+        policy_kwargs=NET,
+        seed=0,
+        **kwargs,
     )
     # targets differ from the online critic, so that a test would see a mix-up of the two
     with th.no_grad():
@@ -124,8 +137,14 @@ def test_three_step_targets_with_termination(delay, gammas, normalize):
     observations = rng.normal(size=(n_transitions + 1, 3)).astype(np.float32)
     for t in range(n_transitions):
         infos = [{"TimeLimit.truncated": bool(truncated[t])}]
-        buffer.add(observations[t][None], observations[t + 1][None], rng.uniform(-1, 1, (1, 1)),
-                   np.array([rewards[t]]), np.array([terminated[t] or truncated[t]]), infos)
+        buffer.add(
+            observations[t][None],
+            observations[t + 1][None],
+            rng.uniform(-1, 1, (1, 1)),
+            np.array([rewards[t]]),
+            np.array([terminated[t] or truncated[t]]),
+            infos,
+        )
     starts = np.arange(n_transitions)
     samples = buffer._get_samples(starts)
     th.manual_seed(9)
@@ -138,8 +157,12 @@ def test_three_step_targets_with_termination(delay, gammas, normalize):
         while t < start + 2 and not (terminated[t] or truncated[t]) and t < n_transitions - 1:
             t += 1
         k = t - start + 1
-        level_rewards.append([sum(phi_brute_force(gammas, d, s) * rewards[start + s] for s in range(k))
-                              for d in range(delay + 1)])
+        level_rewards.append(
+            [
+                sum(phi_brute_force(gammas, d, s) * rewards[start + s] for s in range(k))
+                for d in range(delay + 1)
+            ]
+        )
         bootstrap.append(gamma_power_by_hand(gammas, k))
         dones.append(float(terminated[t]))
         last_steps.append(t)
@@ -194,8 +217,16 @@ def test_delayed_update_ratio():
 
 def _actor_loss_after_one_update(entropy_scale: str, delay: int, **kwargs) -> float:
     model = GSAC(
-        "MlpPolicy", "Pendulum-v1", delay=delay, entropy_scale=entropy_scale, ent_coef=0.0,
-        learning_starts=10_000, batch_size=32, policy_kwargs={"net_arch": [16]}, seed=5, **kwargs
+        "MlpPolicy",
+        "Pendulum-v1",
+        delay=delay,
+        entropy_scale=entropy_scale,
+        ent_coef=0.0,
+        learning_starts=10_000,
+        batch_size=32,
+        policy_kwargs={"net_arch": [16]},
+        seed=5,
+        **kwargs,
     )
     model.set_logger(Logger(folder=None, output_formats=[]))
     model.learn(200)  # fills the buffer only

@@ -146,6 +146,10 @@ CASES = [
     dict(delay=1, critic_layout="separate", policy=ClampedActorPolicy),
     dict(delay=1, critic_layout="separate", replay_buffer_class=HerReplayBuffer),
     dict(delay=2, critic_layout="shared", replay_buffer_class=HerReplayBuffer, use_sde=True),
+    dict(delay=1, critic_layout="separate", criterion_origin="episode"),
+    dict(delay=2, critic_layout="shared", n_steps=3, criterion_origin="episode", delay_weights=[0, 0, 1]),
+    dict(delay=1, critic_layout="shared", use_sde=True, criterion_origin="episode"),
+    dict(delay=1, critic_layout="separate", replay_buffer_class=HerReplayBuffer, criterion_origin="episode"),
 ]
 
 

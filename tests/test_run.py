@@ -32,9 +32,18 @@ def test_pendulum(delay, critic_layout):
 
 def test_n_steps_uses_delayed_buffer_and_options():
     model = GSAC(
-        "MlpPolicy", "Pendulum-v1", delay=1, gammas=[0.95, 0.9], delay_weights=[-0.5, 1.5], n_steps=3,
-        delayed_update_ratio=2, normalize_levels=False, ent_coef=0.1, target_update_interval=2,
-        use_sde=True, **SMALL,
+        "MlpPolicy",
+        "Pendulum-v1",
+        delay=1,
+        gammas=[0.95, 0.9],
+        delay_weights=[-0.5, 1.5],
+        n_steps=3,
+        delayed_update_ratio=2,
+        normalize_levels=False,
+        ent_coef=0.1,
+        target_update_interval=2,
+        use_sde=True,
+        **SMALL,
     )
     assert isinstance(model.replay_buffer, DelayedNStepReplayBuffer)
     assert model.replay_buffer.n_steps == 3 and model.gamma == 0.95
@@ -52,8 +61,12 @@ def test_vec_env_two_envs():
 def test_her_dict_observations():
     env = BitFlippingEnv(n_bits=4, continuous=True, max_steps=4)
     model = GSAC(
-        "MultiInputPolicy", env, delay=1, replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs=dict(n_sampled_goal=2, goal_selection_strategy="future"), **SMALL,
+        "MultiInputPolicy",
+        env,
+        delay=1,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs=dict(n_sampled_goal=2, goal_selection_strategy="future"),
+        **SMALL,
     )
     model.learn(70)
     assert isinstance(model.policy, MultiInputPolicy) and model._n_updates > 0

@@ -15,9 +15,16 @@ SMALL = dict(learning_starts=30, batch_size=16, policy_kwargs={"net_arch": [16]}
     "kwargs",
     [
         dict(delay=2, gammas=[0.9, 0.8, 0.7], critic_layout="separate", ent_coef="auto"),
-        dict(delay=1, critic_layout="shared", delay_weights=[0.3, 0.7], normalize_levels=False, ent_coef=0.1,
-             entropy_scale="mass",
-             n_steps=3, delayed_update_ratio=2),
+        dict(
+            delay=1,
+            critic_layout="shared",
+            delay_weights=[0.3, 0.7],
+            normalize_levels=False,
+            ent_coef=0.1,
+            entropy_scale="mass",
+            n_steps=3,
+            delayed_update_ratio=2,
+        ),
     ],
 )
 def test_round_trip(tmp_path, kwargs):
@@ -65,5 +72,6 @@ def test_policy_save_load(tmp_path):
     policy = type(model.policy).load(tmp_path / "policy.pth")
     assert policy.critic.n_levels == 2 and policy.critic.critic_layout == "shared"
     observation = np.zeros((1, 3), dtype=np.float32)
-    np.testing.assert_array_equal(policy.predict(observation, deterministic=True)[0],
-                                  model.predict(observation, deterministic=True)[0])
+    np.testing.assert_array_equal(
+        policy.predict(observation, deterministic=True)[0], model.predict(observation, deterministic=True)[0]
+    )

@@ -117,14 +117,19 @@ def test_gsac_trains_where_sac_trains(name, delay):
     evaluate_policy(model, env, n_eval_episodes=2, warn=False)
 
 
+#: every option whose effect vanishes at delay 0 (a geometric criterion): GSAC must still be SAC with it on
+DELAY_ZERO_OPTIONS = {"criterion_origin": "episode", "terminal_targets": "absorbing"}
+
+
+@pytest.mark.parametrize("options", [{}, DELAY_ZERO_OPTIONS], ids=["defaults", "new-options"])
 @pytest.mark.parametrize("name", list(SPACES))
-def test_delay_zero_is_sac_on_every_space(name):
+def test_delay_zero_is_sac_on_every_space(name, options):
     """SAC's weights copied into GSAC delay 0, the same buffer and random state: the same update."""
     env = make_env(name, reward=0.5)
     kwargs = {**small_kwargs(env), "learning_starts": 10_000}
     sac = SAC(policy_of(env), env, seed=4, **kwargs)
     sac.learn(200)  # fills the buffer without updates
-    gsac = GSAC(policy_of(env), make_env(name, reward=0.5), delay=0, seed=4, **kwargs)
+    gsac = GSAC(policy_of(env), make_env(name, reward=0.5), delay=0, seed=4, **kwargs, **options)
     gsac.set_logger(Logger(folder=None, output_formats=[]))
     gsac.replay_buffer = copy.deepcopy(sac.replay_buffer)
     copy_sac_into_gsac(sac, gsac)

@@ -16,15 +16,26 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.common.utils import is_vectorized_observation, polyak_update
+from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
 from sb3_delayed.discount import DelayedDiscount
 from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer, level_replay_buffer
 from sb3_delayed.gsac.critics import CRITIC_LAYOUTS, VectorizedCritic
+from sb3_delayed.gsac.elapsed_steps import (
+    ElapsedStepVecEnv,
+    add_elapsed_steps,
+    check_time_indexed_space,
+    elapsed_steps,
+    is_time_indexed,
+    time_indexed_space,
+)
 from sb3_delayed.gsac.options import (
     _DEFAULT_GAMMA,
+    CRITERION_ORIGINS,
     ENTROPY_SCALES,
     TERMINAL_TARGETS,
+    TIME_INDEX_HORIZON,
     UnsupportedSpaceError,
     actor_value_scale,
     check_bool,
@@ -79,6 +90,13 @@ class GSAC(SAC):
         not supported with dict observations.
     :param terminal_targets: After a termination ``"cut"`` (SAC's: nothing) or ``"absorbing"``: an absorbing
         state paying ``(1 - gamma_0) r`` per step (``r`` the last reward; level 0 keeps SAC's target).
+    :param criterion_origin: Where the criterion's clock starts: ``"state"`` (the paper: every state is a
+        new origin, a stationary policy) or ``"episode"``: the criterion is counted from the episode start,
+        GSAC adds each environment's elapsed step ``n`` to the observations (``ElapsedStepVecEnv``) and
+        the actor maximises the shifted criterion ``DelayedDiscount.shifted(n)`` (time-consistent: the
+        agent keeps the plan it made, so it does not postpone a reward paid once). No effect where the
+        criterion is geometric (``delay=0``). ``predict`` on the user's observations then takes the elapsed
+        steps as ``state`` (``evaluate_policy`` passes it on).
     :param fast_update: Deprecated, no effect: GSAC has one update (the former fast step).
 
     Why the defaults are what they are, with the measurements: ``docs/gsac.md``.
@@ -122,6 +140,7 @@ class GSAC(SAC):
         optimize_memory_usage: bool = False,
         n_steps: int = 1,
         terminal_targets: str = "cut",
+        criterion_origin: str = "state",
         ent_coef: str | float = "auto",
         target_update_interval: int = 1,
         target_entropy: str | float = "auto",
@@ -145,6 +164,7 @@ class GSAC(SAC):
         self.normalize_levels = check_bool(normalize_levels, "normalize_levels")
         self.entropy_scale = check_choice(entropy_scale, "entropy_scale", ENTROPY_SCALES)
         self.terminal_targets = check_choice(terminal_targets, "terminal_targets", TERMINAL_TARGETS)
+        self.criterion_origin = check_choice(criterion_origin, "criterion_origin", CRITERION_ORIGINS)
         self.compile_update = check_bool(compile_update, "compile_update")
         self.flush_denormals = check_bool(flush_denormals, "flush_denormals")
         if fast_update is not None:
@@ -191,12 +211,28 @@ class GSAC(SAC):
                 raise ValueError(f"policy_kwargs[{key!r}] is set by GSAC; got {self.policy_kwargs[key]!r}")
         # a copy: the caller's dict may be reused for another model
         self.policy_kwargs = {**self.policy_kwargs, **level_kwargs}
+        self.discount = DelayedDiscount(self.gammas, self.delay_weights)
 
-        with warnings.catch_warnings():
-            if delayed_buffer:
-                # SB3 warns that n_steps is ignored by custom buffers; this one does use it
-                warnings.filterwarnings("ignore", message=r".*is ignored because a custom `replay_buffer_cl")
-            super()._setup_model()
+        # criterion_origin="episode": the policy, critics and buffer see the elapsed step (the user's
+        # observation_space is kept as the model's, so that save/load/set_env check the user's env)
+        self._time_indexed = self.criterion_origin == "episode" and not self.discount.is_time_consistent()
+        user_space = self.observation_space
+        if self._time_indexed:
+            check_time_indexed_space(user_space)
+            self._step_scale = 1.0 / max(self.discount.mean_delay(), 1.0)  # n in units of the mean delay
+            if self.env is not None:
+                self.env = self._time_indexed_env(self.env)
+            self.observation_space = time_indexed_space(user_space)
+        try:
+            with warnings.catch_warnings():
+                if delayed_buffer:
+                    # SB3 warns that n_steps is ignored by custom buffers; this one does use it
+                    warnings.filterwarnings(
+                        "ignore", message=r".*is ignored because a custom `replay_buffer_cl"
+                    )
+                super()._setup_model()
+        finally:
+            self.observation_space = user_space
 
         if self.compile_update and (
             self.use_sde or not isinstance(self.actor.action_dist, SquashedDiagGaussianDistribution)
@@ -204,21 +240,43 @@ class GSAC(SAC):
             raise ValueError("compile_update=True needs SB3's tanh-Gaussian actor (not gSDE)")
         # again here: a loaded model may run on another device or CPU than the one it was saved from
         self.matmul_precision = check_matmul_precision(getattr(self, "matmul_precision", None), self.device)
-        self.discount = DelayedDiscount(self.gammas, self.delay_weights)
         as_tensor = lambda array: th.as_tensor(np.asarray(array), dtype=th.float32, device=self.device)  # noqa: E731
         self._gamma_matrix = as_tensor(self.discount.gamma_matrix)
         # normalised levels train q_d = Q_d * prod_{1<=i<=d} (1 - gamma_i) (level 0: SAC's critic unchanged)
         self._level_scales = as_tensor(level_scales(self.gammas, self.normalize_levels))
         self._delay_weights = as_tensor(self.delay_weights)
         self._gains = as_tensor(self.discount.absorbing_gains())  # (1 - gamma_0) m_d - 1
-        self._actor_levels = [level for level, weight in enumerate(self.delay_weights) if weight != 0.0]
         self._actor_value_scale = actor_value_scale(self.discount, self.entropy_scale)  # "mass": 1 / M
+        # the actor's weights after n steps (row n; "episode" only): shifted(n) rescaled to the mass of w
+        shifted = self.discount.shifted_weights(TIME_INDEX_HORIZON) if self._time_indexed else None
+        self._shifted_weights = None if shifted is None else as_tensor(shifted)
+        used = (
+            np.any(shifted != 0.0, axis=0) if shifted is not None else np.asarray(self.delay_weights) != 0.0
+        )
+        self._actor_levels = np.flatnonzero(used).tolist()
+        # the pay-once warning: a stationary criterion that rises, with SAC's cut after a termination
+        rising = not self._time_indexed and self.terminal_targets == "cut" and self.discount.rises()
+        self._unchecked_from = 0 if rising else None  # the buffer position from which to look
 
-    def _actor_value_term(self, level_values: th.Tensor, levels: list[int] | None = None) -> th.Tensor:
+    def _actor_value_term(
+        self,
+        level_values: th.Tensor,
+        levels: list[int] | None = None,
+        observations: th.Tensor | dict[str, th.Tensor] | None = None,
+    ) -> th.Tensor:
         """The actor's value term ``scale * sum_d w_d Q_d``, ``(B,)``, from values ``(len(levels), B)``
-        of the given levels (all by default) in reward units; ``scale`` is 1, or 1/M for ``"mass"``."""
-        weights = self._delay_weights if levels is None else self._delay_weights[levels]
-        return weights @ level_values * self._actor_value_scale
+        of the given levels (all by default) in reward units; ``scale`` is 1, or 1/M for ``"mass"``.
+        Under ``criterion_origin="episode"`` the weights are those of ``shifted(n)``, n read from the
+        (time-indexed) ``observations``."""
+        levels = list(range(self.delay + 1)) if levels is None else levels
+        if self._shifted_weights is None:
+            return self._delay_weights[levels] @ level_values * self._actor_value_scale
+        if observations is None:
+            raise ValueError("criterion_origin='episode': the actor's weights need the observations (n)")
+        # c(n): the weights of shifted(n), rescaled to the mass of w (row 0 = w), (B, len(levels))
+        steps = elapsed_steps(observations, self._step_scale).clamp(0, self._shifted_weights.shape[0] - 1)
+        weights = self._shifted_weights[steps][:, levels]
+        return (weights * level_values.T).sum(dim=1) * self._actor_value_scale
 
     def level_values(self, observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """``min_j Q_{d,j}(s, a)`` of every level in reward units, ``(D+1, B)`` (critic, not its target)."""
@@ -296,7 +354,7 @@ class GSAC(SAC):
         q_values_pi = self.critic(observations, actions_pi, levels=self._actor_levels, detach_weights=True)
         min_qf_pi = q_values_pi.min(dim=1).values / self._level_scales[self._actor_levels, None]
         # ("mass": scale = 1/M, the criterion's relative mass, so alpha weighs entropy as in SAC)
-        weighted_q_pi = self._actor_value_term(min_qf_pi, self._actor_levels)
+        weighted_q_pi = self._actor_value_term(min_qf_pi, self._actor_levels, observations)
         return (ent_coef * log_prob - weighted_q_pi.reshape(-1, 1)).mean()
 
     def _update_state(self) -> dict[str, Any]:
@@ -338,6 +396,7 @@ class GSAC(SAC):
         self._update_learning_rate(optimizers)
 
         n_levels = self.delay + 1
+        self._warn_if_paid_once()
         state = self._update_state()
         steps, sampler = state["steps"], state["sampler"]
         learn_ent_coef = self.ent_coef_optimizer is not None and self.log_ent_coef is not None
@@ -426,6 +485,85 @@ class GSAC(SAC):
         if learn_ent_coef:
             self.logger.record("train/ent_coef_loss", means[2 * n_levels + 2])
 
+    def _warn_if_paid_once(self) -> None:
+        """Warn once when a transition stored since the last call ended its episode by termination with a
+        non-zero reward while the stationary criterion rises (SPEC section 8: it postpones such rewards)."""
+        start, buffer = getattr(self, "_unchecked_from", None), self.replay_buffer
+        if start is None or not all(
+            hasattr(buffer, name) for name in ("pos", "rewards", "dones", "timeouts")
+        ):
+            return
+        end = buffer.pos
+        rows = np.r_[start:end] if end >= start else np.r_[start : buffer.buffer_size, 0:end]
+        terminal = buffer.dones[rows] * (1.0 - buffer.timeouts[rows])  # (rows, n_envs)
+        rewards = buffer.rewards[rows][(terminal != 0.0) & (buffer.rewards[rows] != 0.0)]
+        self._unchecked_from = end
+        if rewards.size:
+            eta = self.discount.eta(TIME_INDEX_HORIZON)
+            peak = int(np.argmax(eta >= eta.max() * (1.0 - 1e-12)))  # the first of tied maxima
+            warnings.warn(
+                f"GSAC: an episode ended by termination with reward {float(rewards[0]):.4g}, and the "
+                f"criterion rises until step {peak} ({eta[peak] / eta[0]:.3g} times its weight at step 0): "
+                "a reward paid once at the end looks better the later it comes, so a stationary GSAC may "
+                "postpone it. For such tasks use criterion_origin='episode' (the time-consistent criterion) "
+                "or terminal_targets='absorbing' (docs: 'Which criterion for which task').",
+                UserWarning,
+                stacklevel=2,
+            )
+            self._unchecked_from = None
+
+    def _time_indexed_env(self, env: VecEnv) -> VecEnv:
+        """``env`` with the elapsed-step feature (``criterion_origin="episode"``)."""
+        if isinstance(env, ElapsedStepVecEnv):
+            return env
+        if unwrap_vec_normalize(env) is not None:
+            raise ValueError(
+                "criterion_origin='episode' does not support VecNormalize (its stored original observations "
+                "have no elapsed step); normalise inside the environment instead"
+            )
+        return ElapsedStepVecEnv(env, self._step_scale)
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        """SB3's ``set_env``; under ``criterion_origin="episode"`` the env gets the elapsed-step feature."""
+        if isinstance(env, ElapsedStepVecEnv):
+            env = env.venv  # the user's env is checked against the model's (the user's) space
+        super().set_env(env, force_reset)
+        if getattr(self, "_time_indexed", False):
+            self.env = self._time_indexed_env(self.env)
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | np.ndarray | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, Any]:
+        """SB3's ``predict``. Under ``criterion_origin="episode"``, for observations of the user's env (not
+        the model's own env, whose observations carry it), ``state`` is the elapsed step of each env:
+        None or 0 at an episode's first observation (``episode_start`` True resets it), and the returned
+        state is the next one, to pass back at the next call as ``evaluate_policy`` does."""
+        if not getattr(self, "_time_indexed", False) or is_time_indexed(observation, self.observation_space):
+            return super().predict(observation, state, episode_start, deterministic)
+        vectorized = is_vectorized_observation(observation, self.observation_space)
+        batch = observation
+        if not vectorized:
+            batch = (
+                {k: np.asarray(v)[None] for k, v in observation.items()}
+                if isinstance(observation, dict)
+                else np.asarray(observation)[None]
+            )
+        n_envs = len(next(iter(batch.values()))) if isinstance(batch, dict) else len(batch)
+        steps = (
+            np.zeros(n_envs, dtype=np.int64)
+            if state is None
+            else np.array(state, dtype=np.int64).reshape(n_envs)
+        )
+        if episode_start is not None:
+            steps[np.asarray(episode_start, dtype=bool).reshape(n_envs)] = 0
+        timed = add_elapsed_steps(batch, steps, self._step_scale)
+        actions, _ = super().predict(timed, None, None, deterministic)
+        return (actions if vectorized else actions[0]), steps + 1
+
     def learn(
         self: SelfGSAC,
         total_timesteps: int,
@@ -447,4 +585,5 @@ class GSAC(SAC):
     def _excluded_save_params(self) -> list[str]:
         # tensors and objects rebuilt by _setup_model from delay, gammas and delay_weights
         rebuilt = ["discount", "_gamma_matrix", "_level_scales", "_delay_weights", "_actor_levels", "_gains"]
+        rebuilt += ["_time_indexed", "_step_scale", "_shifted_weights", "_unchecked_from"]
         return [*super()._excluded_save_params(), *rebuilt, "_actor_value_scale", "_update_cache"]

@@ -73,6 +73,15 @@ ENTROPY_SCALES = ("step", "mass")
 TERMINAL_TARGETS = ("cut", "absorbing")
 
 
+#: Where the criterion's clock starts: at every state (stationary, the paper's GSAC) or at the episode start
+#: (time-consistent: the elapsed step is observed and the actor maximises the shifted criterion).
+CRITERION_ORIGINS = ("state", "episode")
+
+#: Elapsed steps with their own actor weights under ``criterion_origin="episode"``; later steps use the
+#: last row (for the default ``Phi_0 + 0.1 Phi_1`` 1% of the criterion's mass is then left on level 1).
+TIME_INDEX_HORIZON = 10_000
+
+
 def check_bool(value: Any, name: str) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise ValueError(f"{name} must be a bool, got {value!r}")
