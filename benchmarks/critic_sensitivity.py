@@ -33,7 +33,15 @@ from benchmarks.mazes import ent_coef_of  # noqa: E402
 from benchmarks.mujoco import measure_checkpoints  # noqa: E402
 
 COLUMNS = (
-    "env", "arm", "seed", "checkpoint_steps", "term", "mean", "action_std", "state_std", "ent_coef",
+    "env",
+    "arm",
+    "seed",
+    "checkpoint_steps",
+    "term",
+    "mean",
+    "action_std",
+    "state_std",
+    "ent_coef",
     "action_std_over_ent_coef",
 )
 
@@ -71,14 +79,16 @@ def critic_sensitivity(
     for term, values in value_terms(model, batch_states, batch_actions).items():
         grid = values.reshape(n_drawn, n_actions)
         action_std = float(grid.std(dim=1).mean())
-        results.append({
-            "term": term,
-            "mean": float(grid.mean()),
-            "action_std": action_std,
-            "state_std": float(grid.mean(dim=1).std()),
-            "ent_coef": ent_coef,
-            "action_std_over_ent_coef": action_std / ent_coef,
-        })
+        results.append(
+            {
+                "term": term,
+                "mean": float(grid.mean()),
+                "action_std": action_std,
+                "state_std": float(grid.mean(dim=1).std()),
+                "ent_coef": ent_coef,
+                "action_std_over_ent_coef": action_std / ent_coef,
+            }
+        )
     return results
 
 

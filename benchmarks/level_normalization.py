@@ -113,8 +113,13 @@ def main() -> None:
         for seed in args.seeds:
             seed_rows = [r for r in rows if r["seed"] == seed and r["normalize_levels"] == normalize]
             steps = [r["timestep"] for r in seed_rows]
-            axes[0].plot(steps, [r["eval_return"] for r in seed_rows], color=color, alpha=0.8,
-                         label=label if seed == args.seeds[0] else None)
+            axes[0].plot(
+                steps,
+                [r["eval_return"] for r in seed_rows],
+                color=color,
+                alpha=0.8,
+                label=label if seed == args.seeds[0] else None,
+            )
             for level in range(args.delay + 1):
                 errors = [r[f"relative_td_error_{level}"] for r in seed_rows]
                 axes[1 + level].semilogy(steps, errors, color=color, alpha=0.8)

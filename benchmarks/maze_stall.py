@@ -43,6 +43,7 @@ import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import atomic_save, level_values, read_json, write_commented_csv  # noqa: E402
 from benchmarks.maze_diagnostics import model_levels  # noqa: E402
 from benchmarks.mazes import ALGO_NAMES, MAZES, arm_class  # noqa: E402
+from sb3_delayed.gsac.elapsed_steps import add_elapsed_steps  # noqa: E402
 
 EPISODE_COLUMNS = [
     "maze", "arm", "seed", "checkpoint_steps", "row", "col", "episode", "goal", "arrival_step",
@@ -66,10 +67,24 @@ def newest_checkpoints(out_dir: Path, arms: list[str] | None, seeds: list[int] |
             yield maze, arm, seed, max(steps), seed_dir / f"step_{max(steps)}.zip"
 
 
-def criterion(model: Any, observation: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The actor's value term and every level's value (reward units) for ``actions`` at one state."""
+def timed(model: Any, observation: np.ndarray, elapsed: int) -> np.ndarray:
+    """The model's observation: the user's, with the elapsed step for GSAC(criterion_origin="episode")."""
+    if not getattr(model, "_time_indexed", False):
+        return observation
+    return add_elapsed_steps(observation[None], np.array([elapsed]), model._step_scale)[0]
+
+
+def criterion(
+    model: Any, observation: np.ndarray, actions: np.ndarray, elapsed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """The actor's value term and every level's value (reward units) for ``actions`` at one state, after
+    ``elapsed`` steps of the episode (only a time-indexed GSAC's criterion depends on it)."""
     _, weights, scale = model_levels(model)
-    levels = level_values(model, np.repeat(observation[None], len(actions), axis=0), actions)  # (D+1, n)
+    observations = np.repeat(timed(model, observation, elapsed)[None], len(actions), axis=0)
+    levels = level_values(model, observations, actions)  # (D+1, n)
+    if getattr(model, "_time_indexed", False):  # the weights of shifted(n)
+        table = model._shifted_weights.cpu().numpy()
+        weights = table[min(elapsed, len(table) - 1)]
     return scale * (weights @ levels), levels
 
 
@@ -93,14 +108,15 @@ def measure_run(model: Any, env_id: str, env_kwargs: dict, episodes: int, head: 
                 if distances[nearest] <= 1:
                     adjacent += 1
                     enter = maze.expert_action(observation, nearest)
-                    values, levels = criterion(model, observation, np.stack([enter, np.zeros(2, np.float32)]))
+                    stay = np.zeros(2, np.float32)
+                    values, levels = criterion(model, observation, np.stack([enter, stay]), step - 1)
                     margin_rows.append(
                         {**head, "row": cell[0], "col": cell[1], "episode": episode, "step": step,
                          "goal": nearest, "distance": distances[nearest], "criterion_enter": values[0],
                          "criterion_wait": values[1], "margin": values[0] - values[1],
                          "level_margins": " ".join(f"{v:.4g}" for v in levels[:, 0] - levels[:, 1])}
                     )  # fmt: skip
-                action, _ = model.predict(observation, deterministic=True)
+                action, _ = model.predict(observation, state=np.array([step - 1]), deterministic=True)
                 observation, _, terminated, truncated, info = env.step(action)
                 if info.get("goal") is not None:
                     arrival, goal = step, info["goal"]

@@ -84,6 +84,11 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # Phi_0 + 0.1 Phi_1: the far goal from every contested cell (criteria screen) with the current step
     # weighing 10 times more than under Phi_1 (the MuJoCo diagnosis of Ant)
     "gsac_w01": ("gsac", {"entropy_scale": "mass", "delay_weights": [1.0, 0.1]}),
+    # the same criterion counted from the episode start (time-consistent: the elapsed step is observed)
+    "gsac_episode": (
+        "gsac",
+        {"entropy_scale": "mass", "delay_weights": [1.0, 0.1], "criterion_origin": "episode"},
+    ),
 }
 ALGOS = tuple(ARMS)
 #: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the
@@ -98,6 +103,7 @@ ALGO_NAMES = {
     "gsac_mass_n8": "GSAC (D=1, mass, n=8)",
     "gsac_n16": "GSAC (D=1, n=16)",
     "gsac_w01": "GSAC (D=1, mass, Phi_0 + 0.1 Phi_1)",
+    "gsac_episode": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start)",
 }
 DELAY_KEYS = (
     "delay",
@@ -108,6 +114,7 @@ DELAY_KEYS = (
     "normalize_levels",
     "entropy_scale",
     "terminal_targets",
+    "criterion_origin",
 )
 SAC_GAMMA = 0.99
 

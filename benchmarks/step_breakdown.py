@@ -61,8 +61,16 @@ GEMM_OPS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm")
 
 
 def make_model(name: str, env_id: str, learning_starts: int):
-    common = dict(learning_starts=learning_starts, batch_size=256, train_freq=1, gradient_steps=1,
-                  buffer_size=100_000, policy_kwargs={"net_arch": [256, 256]}, seed=0, verbose=0)
+    common = dict(
+        learning_starts=learning_starts,
+        batch_size=256,
+        train_freq=1,
+        gradient_steps=1,
+        buffer_size=100_000,
+        policy_kwargs={"net_arch": [256, 256]},
+        seed=0,
+        verbose=0,
+    )
     options = ARMS[name]
     if options is None:
         return SAC("MlpPolicy", env_id, **common)
@@ -110,8 +118,11 @@ def breakdown(name: str, env_id: str, steps: int, learning_starts: int, rates: d
     rate = rates[(ARMS[name] or {}).get("matmul_precision")]
     model.learn(learning_starts + 50)
     model.learn(steps // 2, reset_num_timesteps=False)  # warm
-    timers = {"update": Timer(model, "train"), "predict": Timer(model.policy, "predict"),
-              "env": Timer(model.env, "step")}
+    timers = {
+        "update": Timer(model, "train"),
+        "predict": Timer(model.policy, "predict"),
+        "env": Timer(model.env, "step"),
+    }
     start = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     total = (time.perf_counter() - start) / steps
@@ -129,12 +140,21 @@ def breakdown(name: str, env_id: str, steps: int, learning_starts: int, rates: d
     gemm = sum(event.self_cpu_time_total for event in prof.key_averages() if event.key in GEMM_OPS) / 50 / 1e6
 
     ms = 1e3
-    return {"env": env_id, "algorithm": name, "steps_per_s": 1 / total, "ms_per_step": total * ms,
-            "update_ms": parts["update"] * ms, "predict_ms": parts["predict"] * ms,
-            "env_ms": parts["env"] * ms,
-            "other_ms": (total - sum(parts.values())) * ms, "gflop_per_update": flops / 1e9,
-            "arithmetic_ms": flops / rate * ms, "arithmetic_share": flops / rate / total,
-            "gemm_profiled_ms": gemm * ms, "gemm_gflop_per_s": rate / 1e9}
+    return {
+        "env": env_id,
+        "algorithm": name,
+        "steps_per_s": 1 / total,
+        "ms_per_step": total * ms,
+        "update_ms": parts["update"] * ms,
+        "predict_ms": parts["predict"] * ms,
+        "env_ms": parts["env"] * ms,
+        "other_ms": (total - sum(parts.values())) * ms,
+        "gflop_per_update": flops / 1e9,
+        "arithmetic_ms": flops / rate * ms,
+        "arithmetic_share": flops / rate / total,
+        "gemm_profiled_ms": gemm * ms,
+        "gemm_gflop_per_s": rate / 1e9,
+    }
 
 
 def main() -> None:
@@ -153,10 +173,23 @@ def main() -> None:
     rates = {precision: gemm_rate(precision) for precision in precisions}
     for precision, rate in rates.items():
         print(f"matrix-product rate ({precision or 'float32'}): {rate / 1e9:.0f} GFLOP/s")
-    rows = [breakdown(name, env_id, args.steps, args.learning_starts, rates)
-            for env_id in args.envs for name in args.algorithms]
-    columns = ["steps_per_s", "ms_per_step", "update_ms", "predict_ms", "env_ms", "other_ms",
-               "gflop_per_update", "arithmetic_ms", "arithmetic_share", "gemm_profiled_ms"]
+    rows = [
+        breakdown(name, env_id, args.steps, args.learning_starts, rates)
+        for env_id in args.envs
+        for name in args.algorithms
+    ]
+    columns = [
+        "steps_per_s",
+        "ms_per_step",
+        "update_ms",
+        "predict_ms",
+        "env_ms",
+        "other_ms",
+        "gflop_per_update",
+        "arithmetic_ms",
+        "arithmetic_share",
+        "gemm_profiled_ms",
+    ]
     print(f"{'env':<12} {'algorithm':<18} " + " ".join(f"{c[:12]:>12}" for c in columns))
     for row in rows:
         print(f"{row['env']:<12} {row['algorithm']:<18} " + " ".join(f"{row[c]:12.3f}" for c in columns))
