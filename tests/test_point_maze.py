@@ -106,6 +106,24 @@ def test_reaching_a_goal_pays_its_value_once_and_terminates(env_id, goal, value)
 
 
 @pytest.mark.parametrize("env_id", MAZE_IDS)
+def test_once_terminal_goal_payment_ends_the_episode_on_arrival(env_id):
+    env = gym.make(env_id, goal_payment="once_terminal")
+    cell = env.unwrapped.goal_cells["best"]
+    obs, _ = env.reset(seed=0, options={"reset_cell": cell})
+    rewards = []
+    for _ in range(30):
+        obs, reward, terminated, truncated, info = env.step(env.unwrapped.expert_action(obs, "best"))
+        rewards.append(reward)
+        assert not truncated
+        if terminated:
+            break
+    # the arrival pays the goal's value and terminates; no step before it pays anything
+    assert (
+        terminated and info["goal"] == "best" and rewards[-1] == pytest.approx(1.0) and sum(rewards[:-1]) == 0
+    )
+
+
+@pytest.mark.parametrize("env_id", MAZE_IDS)
 def test_every_step_goal_payment_pays_while_held_until_the_time_limit(env_id):
     env = gym.make(env_id, goal_payment="every_step")
     assert env.spec.max_episode_steps == 100

@@ -147,8 +147,9 @@ def maze_distances(maze_map: Sequence[Sequence[int]], cell: tuple[int, int]) -> 
     return distances
 
 
-#: How a reached goal pays: once on arrival (then truncation), or at every step while it holds the ball.
-GOAL_PAYMENTS = ("once", "every_step")
+#: How a reached goal pays: once on arrival (then truncation), once on arrival ending the episode
+#: (termination: success ends the episode), or at every step while it holds the ball.
+GOAL_PAYMENTS = ("once", "once_terminal", "every_step")
 
 
 class DeceptivePointMazeEnv(gym.Env, EzPickle):
@@ -164,7 +165,9 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
     :param action_repeat: physics steps of PointEnv (0.01 s each) per environment step
     :param position_noise_range: reset noise, uniform in ``+-position_noise_range`` cells per axis
     :param goal_payment: ``"once"`` (default): a goal pays its value on arrival, the held ball's next step
-        pays 0 and truncates the episode; ``"every_step"``: the held goal pays its value at every step,
+        pays 0 and truncates the episode; ``"once_terminal"``: a goal pays its value on arrival and the
+        episode terminates there (the common sparse task: success ends the episode, so learners do not
+        bootstrap from the goal); ``"every_step"``: the held goal pays its value at every step,
         until the time limit ends the episode (as the absorbing reward cells of the grid mazes)
     :param render_mode: ``None`` or ``"rgb_array"`` (top view of walls, both goals and the ball)
     """
@@ -392,7 +395,8 @@ class DeceptivePointMazeEnv(gym.Env, EzPickle):
             reward = self.goal_rewards[reached]
             self.absorbed_at = reached
             self.point_env.set_state(self.goal_positions[reached], np.zeros(2))
-        return self._observation(), reward, False, False, {"goal": reached}
+        terminated = reached is not None and self.goal_payment == "once_terminal"
+        return self._observation(), reward, terminated, False, {"goal": reached}
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
