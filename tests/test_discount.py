@@ -153,3 +153,39 @@ def test_toward_geometric_weights_give_a_decreasing_eta_near_the_target():
 def test_toward_geometric_bad_arguments(args, match):
     with pytest.raises(ValueError, match=match):
         DelayedDiscount.toward_geometric(*args)
+
+
+def test_shifted_weights_rows_are_the_shifted_criteria_at_one_mass():
+    discount = DelayedDiscount([0.99, 0.98, 0.95], [0.2, -0.1, 1.0])
+    rows = discount.shifted_weights(300)
+    np.testing.assert_array_equal(rows[0], discount.weights)
+    masses = discount.level_masses()
+    for n in (1, 7, 120, 299):
+        shifted = discount.shifted(n).weights
+        np.testing.assert_allclose(rows[n], shifted * discount.mass() / (shifted @ masses), rtol=1e-10)
+        np.testing.assert_allclose(rows[n] @ masses, discount.mass(), rtol=1e-12)
+    # for equal gammas the default's shifted weights are proportional to (1 + 0.1 n, 0.1)
+    default = DelayedDiscount([0.99, 0.99], [1.0, 0.1]).shifted_weights(60)
+    np.testing.assert_allclose(default[50] / default[50, 1], [(1 + 0.1 * 50) / 0.1, 1.0], rtol=1e-10)
+    with pytest.raises(ValueError, match="positive criterion mass"):
+        DelayedDiscount([0.9, 0.9], [1.0, -1.0]).shifted_weights(3)
+    with pytest.raises(ValueError, match="horizon"):
+        discount.shifted_weights(0)
+
+
+def test_time_consistency_rise_mean_delay_and_matched_gamma():
+    assert DelayedDiscount([0.99]).is_time_consistent()
+    assert DelayedDiscount([0.99, 0.95], [1.0, 0.0]).is_time_consistent()  # level 0 only: geometric
+    assert not DelayedDiscount([0.99, 0.99], [1.0, 0.1]).is_time_consistent()
+    assert DelayedDiscount([0.99, 0.99], [1.0, 0.1]).rises() and DelayedDiscount([0.99, 0.99], [0, 1]).rises()
+    assert not DelayedDiscount([0.99]).rises() and not DelayedDiscount([0.9, 0.9], [1.0, 0.1]).rises()
+    assert not DelayedDiscount.toward_geometric(0.99, 0.995, 3).rises()
+    # Phi_1 with gammas 0.99: a sum of two geometric delays of mean 99 each (SPEC section 8)
+    phi_1 = DelayedDiscount([0.99, 0.99], [0.0, 1.0])
+    assert phi_1.mean_delay() == pytest.approx(198.0)
+    eta = phi_1.eta(20_000)
+    assert phi_1.mean_delay() == pytest.approx(np.arange(20_000) @ eta / eta.sum(), rel=1e-6)
+    assert phi_1.matched_gamma() == pytest.approx(198 / 199)
+    default = DelayedDiscount([0.99, 0.99], [1.0, 0.1])
+    assert default.mean_delay() == pytest.approx((100 * 99 + 1000 * 198) / 1100)
+    assert DelayedDiscount([0.9]).matched_gamma() == pytest.approx(0.9)
