@@ -12,329 +12,51 @@ half-written one. Layout of a results folder::
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import os
-import tempfile
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-#: Benchmark arm -> (rl-zoo algorithm name, delay passed to GSAC or None for stock SAC).
-ARMS: dict[str, tuple[str, int | None]] = {
-    "sac": ("sac", None),
-    "gsac_d1": ("gsac", 1),
-    "gsac_d2": ("gsac", 2),
-    "gsac_d1_mass": ("gsac", 1),
-    "gsac_d2_mass": ("gsac", 2),
-    "gsac_d1_bf16": ("gsac", 1),
-    "sac_g995": ("sac", None),
-    "gsac_d1_w01": ("gsac", 1),
+from sb3_delayed.compare.report import bootstrap_mean_ci  # noqa: F401 (re-exported for the benchmarks)
+from sb3_delayed.compare.storage import (  # noqa: F401 (re-exported for the benchmarks)
+    HISTORY_COLUMNS,
+    EvalHistory,
+    atomic_save,
+    atomic_write_json,
+    atomic_write_text,
+    checkpoint_root,
+    end_last_episode,
+    format_row,
+    iter_runs,
+    load_replay_buffer,
+    read_json,
+    run_dir,
+    save_replay_buffer,
+    write_commented_csv,
+)
+
+#: The MuJoCo study's arms as ``sb3-delayed compare`` arm specs (``ALGO:KEY=VALUE,...@NAME``): stock SAC,
+#: SAC with gamma 0.995 (the longer horizon a sceptic asks for: GSAC's criterion weighs later rewards more
+#: than gamma 0.99 does), GSAC with delay 1 and 2 and the paper's one-hot criterion ``L_D`` they were run
+#: with before the default changed (so a resumed sweep trains what its results hold), the ``_mass`` arms
+#: (the actor's entropy per unit of criterion mass, ``entropy_scale="mass"``), ``_bf16`` (bfloat16-rounded
+#: products, ``matmul_precision="bf16"``) and ``gsac_d1_w01`` (``Phi_0 + 0.1 Phi_1``, GSAC's default since
+#: it was measured on the five tasks).
+ARM_SPECS: dict[str, str] = {
+    "sac": "sac",
+    "gsac_d1": "gsac:delay=1,delay_weights=[0.0,1.0]@gsac_d1",
+    "gsac_d2": "gsac:delay=2,delay_weights=[0.0,0.0,1.0]@gsac_d2",
+    "gsac_d1_mass": "gsac:delay=1,entropy_scale=mass,delay_weights=[0.0,1.0]@gsac_d1_mass",
+    "gsac_d2_mass": "gsac:delay=2,entropy_scale=mass,delay_weights=[0.0,0.0,1.0]@gsac_d2_mass",
+    "gsac_d1_bf16": "gsac:delay=1,matmul_precision=bf16,delay_weights=[0.0,1.0]@gsac_d1_bf16",
+    "sac_g995": "sac:gamma=0.995@sac_g995",
+    "gsac_d1_w01": "gsac:delay=1,delay_weights=[1.0,0.1]@gsac_d1_w01",
 }
-#: Arguments an arm sets on top of the shared hyperparameters (the ``_mass`` arms: the actor's
-#: entropy weighed per unit of criterion mass, see ``GSAC(entropy_scale=...)``; ``_bf16``: the update's
-#: matrix products from bfloat16-rounded inputs, ``GSAC(matmul_precision="bf16")``; ``sac_g995``: stock SAC
-#: with the longer horizon of gamma 0.995, the control a sceptic asks for, since GSAC's criterion weighs
-#: later rewards more than SAC's gamma 0.99 does; ``gsac_d1_w01``: the criterion ``Phi_0 + 0.1 Phi_1``,
-#: whose current step weighs 10 times more than under the paper's ``Phi_1``: GSAC's default since it was
-#: measured on the five tasks). Every other GSAC arm keeps the paper's one-hot criterion ``L_D`` it was run
-#: with before the default changed, so a resumed or rerun sweep trains what its results hold.
-ARM_OPTIONS: dict[str, dict[str, object]] = {
-    "gsac_d1": {"delay_weights": [0.0, 1.0]},
-    "gsac_d2": {"delay_weights": [0.0, 0.0, 1.0]},
-    "gsac_d1_mass": {"entropy_scale": "mass", "delay_weights": [0.0, 1.0]},
-    "gsac_d2_mass": {"entropy_scale": "mass", "delay_weights": [0.0, 0.0, 1.0]},
-    "gsac_d1_bf16": {"matmul_precision": "bf16", "delay_weights": [0.0, 1.0]},
-    "sac_g995": {"gamma": 0.995},
-    "gsac_d1_w01": {"delay_weights": [1.0, 0.1]},
-}
+ARMS = tuple(ARM_SPECS)
 
 DEFAULT_ENVS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
 ALL_MUJOCO_ENVS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5", "Humanoid-v5")
-
-HISTORY_COLUMNS = (
-    "timesteps",
-    "mean_return",
-    "std_return",
-    "mean_ep_length",
-    "wall_time_s",
-    "returns",
-    "ep_lengths",
-)
-
-
-# ----------------------------------------------------------------------------------------------
-# Atomic writes
-# ----------------------------------------------------------------------------------------------
-def atomic_save(path: str | os.PathLike, save_fn: Callable[[str], None]) -> None:
-    """
-    Write a file atomically: ``save_fn(tmp_path)`` writes a temporary file in the same folder,
-    which then replaces ``path`` in one ``os.replace``. If ``save_fn`` raises, ``path`` is untouched
-    and the temporary file is removed.
-
-    :param path: destination file
-    :param save_fn: function writing the complete file at the path it is given
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_path = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        save_fn(tmp_path)
-        with open(tmp_path, "rb+") as handle:
-            os.fsync(handle.fileno())
-        os.replace(tmp_path, path)
-    except BaseException:
-        if os.path.exists(tmp_path):
-            os.remove(tmp_path)
-        raise
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Atomically replace ``path`` by a text file holding ``text``."""
-
-    def _write(tmp_path: str) -> None:
-        with open(tmp_path, "w", encoding="utf-8") as handle:
-            handle.write(text)
-
-    atomic_save(path, _write)
-
-
-def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
-    """Atomically replace ``path`` by ``obj`` serialised as indented JSON."""
-    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")
-
-
-def format_row(row: dict[str, Any]) -> str:
-    """``key=value, ...`` with floats to 3 significant digits (a progress line per result row)."""
-    return ", ".join(
-        f"{key}={value:.3g}" if isinstance(value, float) else f"{key}={value}" for key, value in row.items()
-    )
-
-
-def write_commented_csv(path: str | os.PathLike, rows: list[dict[str, Any]], columns, command: str) -> None:
-    """Write ``rows`` atomically as CSV whose first line is ``# <command>`` (the line that made it)."""
-    text = io.StringIO()
-    text.write(f"# {command}\n")
-    writer = csv.DictWriter(text, fieldnames=list(columns), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(path, text.getvalue())
-
-
-def read_json(path: str | os.PathLike) -> dict[str, Any] | None:
-    """Read a JSON file, ``None`` when it is missing or unreadable."""
-    try:
-        with open(path, encoding="utf-8") as handle:
-            return json.load(handle)
-    except (OSError, json.JSONDecodeError):
-        return None
-
-
-# ----------------------------------------------------------------------------------------------
-# Evaluation history
-# ----------------------------------------------------------------------------------------------
-@dataclass
-class EvalHistory:
-    """
-    Evaluation history of one run: one row per evaluation, with every episode's return and length.
-
-    :param timesteps: training steps at which each evaluation ran
-    :param results: episode returns of each evaluation
-    :param ep_lengths: episode lengths of each evaluation
-    :param wall_time_s: training wall time (seconds, summed across resumes) at each evaluation
-    """
-
-    timesteps: list[int] = field(default_factory=list)
-    results: list[list[float]] = field(default_factory=list)
-    ep_lengths: list[list[int]] = field(default_factory=list)
-    wall_time_s: list[float] = field(default_factory=list)
-
-    def __len__(self) -> int:
-        return len(self.timesteps)
-
-    def to_dict(self) -> dict[str, list]:
-        return {
-            "timesteps": [int(t) for t in self.timesteps],
-            "results": [[float(r) for r in row] for row in self.results],
-            "ep_lengths": [[int(n) for n in row] for row in self.ep_lengths],
-            "wall_time_s": [float(w) for w in self.wall_time_s],
-        }
-
-    @classmethod
-    def from_dict(cls, data: dict[str, list]) -> EvalHistory:
-        return cls(
-            timesteps=[int(t) for t in data["timesteps"]],
-            results=[[float(r) for r in row] for row in data["results"]],
-            ep_lengths=[[int(n) for n in row] for row in data["ep_lengths"]],
-            wall_time_s=[float(w) for w in data["wall_time_s"]],
-        )
-
-    def to_csv_text(self) -> str:
-        buffer = io.StringIO()
-        writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(HISTORY_COLUMNS)
-        for steps, returns, lengths, wall in zip(
-            self.timesteps, self.results, self.ep_lengths, self.wall_time_s, strict=True
-        ):
-            writer.writerow(
-                [
-                    steps,
-                    f"{np.mean(returns):.6g}",
-                    f"{np.std(returns):.6g}",
-                    f"{np.mean(lengths):.6g}",
-                    f"{wall:.1f}",
-                    " ".join(f"{r:.6g}" for r in returns),
-                    " ".join(str(n) for n in lengths),
-                ]
-            )
-        return buffer.getvalue()
-
-    def save_csv(self, path: str | os.PathLike) -> None:
-        atomic_write_text(path, self.to_csv_text())
-
-    @classmethod
-    def load_csv(cls, path: str | os.PathLike) -> EvalHistory:
-        history = cls()
-        with open(path, encoding="utf-8", newline="") as handle:
-            for row in csv.DictReader(handle):
-                history.timesteps.append(int(row["timesteps"]))
-                history.results.append([float(r) for r in row["returns"].split()])
-                history.ep_lengths.append([int(n) for n in row["ep_lengths"].split()])
-                history.wall_time_s.append(float(row["wall_time_s"]))
-        return history
-
-    def mean_returns(self) -> np.ndarray:
-        return np.array([np.mean(row) for row in self.results], dtype=np.float64)
-
-
-# ----------------------------------------------------------------------------------------------
-# Paths
-# ----------------------------------------------------------------------------------------------
-def run_dir(results_dir: str | os.PathLike, env_id: str, arm: str, seed: int) -> Path:
-    """Folder of a run's committed results (evaluation history and status)."""
-    return Path(results_dir) / "runs" / env_id / arm / f"seed_{seed}"
-
-
-def checkpoint_root(results_dir: str | os.PathLike, env_id: str, arm: str, seed: int) -> Path:
-    """Folder of a run's bulky checkpoints (``models/`` is git-ignored)."""
-    return Path(results_dir) / "models" / env_id / arm / f"seed_{seed}"
-
-
-def iter_runs(results_dir: str | os.PathLike):
-    """Yield ``(env_id, arm, seed, history_path)`` for every evaluation history under ``results_dir``."""
-    for path in sorted(Path(results_dir).glob("runs/*/*/seed_*/evaluations.csv")):
-        seed = int(path.parent.name.removeprefix("seed_"))
-        yield path.parent.parent.parent.name, path.parent.parent.name, seed, path
-
-
-# ----------------------------------------------------------------------------------------------
-# Replay buffer checkpoints: only the filled part of each array is written
-# ----------------------------------------------------------------------------------------------
-def _buffer_arrays(buffer: Any) -> dict[str, np.ndarray]:
-    """Arrays of a buffer indexed by position (first axis of length ``buffer_size``), flattened names."""
-    arrays: dict[str, np.ndarray] = {}
-    for name, value in vars(buffer).items():
-        if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == buffer.buffer_size:
-            arrays[name] = value
-        elif isinstance(value, dict):
-            for key, sub in value.items():
-                if isinstance(sub, np.ndarray) and sub.ndim >= 1 and sub.shape[0] == buffer.buffer_size:
-                    arrays[f"{name}/{key}"] = sub
-    return arrays
-
-
-def save_replay_buffer(buffer: Any, path: str | os.PathLike) -> None:
-    """
-    Save a SB3 replay buffer compactly (atomically): the filled rows of every per-position array plus
-    ``pos`` and ``full``. A 1M-transition buffer holding 50k transitions costs 50k rows, not 1M.
-
-    :param buffer: a ``ReplayBuffer`` (or subclass: every array whose first axis is the buffer size is kept)
-    :param path: destination ``.npz`` file
-    """
-    n_filled = buffer.buffer_size if buffer.full else buffer.pos
-    payload = {f"array:{name}": array[:n_filled] for name, array in _buffer_arrays(buffer).items()}
-    payload["pos"] = np.array(buffer.pos)
-    payload["full"] = np.array(buffer.full)
-    payload["buffer_size"] = np.array(buffer.buffer_size)
-
-    def _write(tmp_path: str) -> None:
-        with open(tmp_path, "wb") as handle:
-            np.savez(handle, **payload)
-
-    atomic_save(path, _write)
-
-
-def load_replay_buffer(buffer: Any, path: str | os.PathLike, end_episode: bool = True) -> None:
-    """
-    Restore a buffer written by :func:`save_replay_buffer` into a freshly built buffer of the same size.
-
-    :param buffer: the (empty) buffer of the reloaded model
-    :param path: the ``.npz`` file
-    :param end_episode: mark the last stored transition of each env as a time-limit truncation
-        (``dones = timeouts = 1``): the interrupted episode is not continued after a resume, so no
-        (n-step) target may run from it into the next episode, while its one-step target still
-        bootstraps from the stored next observation, exactly as before.
-    """
-    with np.load(path) as data:
-        if int(data["buffer_size"]) != buffer.buffer_size:
-            raise ValueError(
-                f"buffer_size mismatch: checkpoint has {int(data['buffer_size'])}, "
-                f"model has {buffer.buffer_size}"
-            )
-        targets = _buffer_arrays(buffer)
-        for key in data.files:
-            if not key.startswith("array:"):
-                continue
-            name = key.removeprefix("array:")
-            if name not in targets:
-                raise ValueError(f"replay buffer checkpoint has array {name!r} that the model's buffer lacks")
-            rows = data[key]
-            targets[name][: len(rows)] = rows
-        buffer.pos = int(data["pos"])
-        buffer.full = bool(data["full"])
-    if end_episode:
-        end_last_episode(buffer)
-
-
-def end_last_episode(buffer: Any) -> None:
-    """Mark the newest stored transition of each env as a time-limit truncation (``dones = timeouts = 1``):
-    training goes on from a fresh reset, so no (n-step) target may run from the cut episode into the next."""
-    if buffer.full or buffer.pos > 0:
-        last = (buffer.pos - 1) % buffer.buffer_size
-        for flag in ("dones", "timeouts"):
-            if isinstance(getattr(buffer, flag, None), np.ndarray):
-                getattr(buffer, flag)[last] = 1
-
-
-# ----------------------------------------------------------------------------------------------
-# Statistics
-# ----------------------------------------------------------------------------------------------
-def bootstrap_mean_ci(
-    values: np.ndarray, confidence: float = 0.95, n_resamples: int = 2000, seed: int = 0
-) -> tuple[float, float, float]:
-    """
-    Mean of ``values`` (one per seed) and its percentile-bootstrap confidence interval.
-
-    :return: ``(mean, low, high)``; with a single value the interval collapses to the value.
-    """
-    values = np.asarray(values, dtype=np.float64)
-    if values.ndim != 1 or len(values) == 0:
-        raise ValueError(f"values must be a non-empty 1-D array, got shape {values.shape}")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
-    mean = float(values.mean())
-    if len(values) == 1:
-        return mean, mean, mean
-    rng = np.random.default_rng(seed)
-    resampled = values[rng.integers(0, len(values), size=(n_resamples, len(values)))].mean(axis=1)
-    alpha = (1.0 - confidence) / 2.0
-    low, high = np.quantile(resampled, [alpha, 1.0 - alpha])
-    return mean, float(low), float(high)
 
 
 def level_values(model: Any, observations: Any, actions: Any) -> Any:
@@ -351,3 +73,69 @@ def level_values(model: Any, observations: Any, actions: Any) -> Any:
         else:
             values = th.cat(model.critic(obs, act), dim=1).min(dim=1).values.reshape(1, -1)
     return values.cpu().numpy() if as_numpy else values
+
+
+# ----------------------------------------------------------------------------------------------
+# Checkpoints of a results folder, for the measurements that read them
+# ----------------------------------------------------------------------------------------------
+def newest_checkpoints(
+    results_dir: str | os.PathLike,
+    envs: list[str] | None = None,
+    arms: list[str] | None = None,
+    seeds: list[int] | None = None,
+):
+    """Yield ``(env_id, arm, seed, checkpoint_folder)``: the newest complete checkpoint of every run (of
+    the given envs, arms and seeds only, when given)."""
+    from sb3_delayed.compare.runs import latest_checkpoint
+
+    for seed_dir in sorted(Path(results_dir).glob("models/*/*/seed_*")):
+        env_id, arm = seed_dir.parent.parent.name, seed_dir.parent.name
+        seed = int(seed_dir.name.removeprefix("seed_"))
+        if any(chosen is not None and value not in chosen for value, chosen in
+               ((env_id, envs), (arm, arms), (seed, seeds))):  # fmt: skip
+            continue
+        newest = latest_checkpoint(seed_dir)
+        if newest is not None:
+            yield env_id, arm, seed, newest[0]
+
+
+def load_checkpoint_model(checkpoint: Path, device: str = "cpu"):
+    """The model of a checkpoint folder (without its replay buffer), by the algorithm its run recorded."""
+    from sb3_delayed.zoo import register_algorithms
+
+    register_algorithms()
+    import rl_zoo3.train
+
+    info = read_json(Path(run_dir(*_run_of(checkpoint))) / "run.json") or {}
+    algo = info.get("algo") or ("sac" if checkpoint.parent.parent.name.startswith("sac") else "gsac")
+    return rl_zoo3.train.ALGOS[algo].load(checkpoint / "model.zip", device=device)
+
+
+def _run_of(checkpoint: Path) -> tuple[Path, str, str, int]:
+    """``(results_dir, env_id, arm, seed)`` of ``<results>/models/<env>/<arm>/seed_<s>/ckpt_<steps>``."""
+    seed_dir = checkpoint.parent
+    return (
+        seed_dir.parent.parent.parent.parent,
+        seed_dir.parent.parent.name,
+        seed_dir.parent.name,
+        int(seed_dir.name.removeprefix("seed_")),
+    )
+
+
+def measure_checkpoints(results_dir: Path, measure, **choose: list | None) -> list[dict[str, Any]]:
+    """
+    Rows of ``measure(env_id, model, checkpoint_folder) -> [dict, ...]`` over the newest checkpoint of
+    every run (of the ``envs``, ``arms`` and ``seeds`` given in ``choose``), each prefixed with env, arm,
+    seed and checkpoint_steps (printed as they come).
+    """
+    rows = []
+    for env_id, arm, seed, checkpoint in newest_checkpoints(results_dir, **choose):
+        model = load_checkpoint_model(checkpoint)
+        steps = int(checkpoint.name.split("_")[1])
+        head = {"env": env_id, "arm": arm, "seed": seed, "checkpoint_steps": steps}
+        for result in measure(env_id, model, checkpoint):
+            rows.append({**head, **result})
+            print(format_row(rows[-1]), flush=True)
+    if not rows:
+        raise SystemExit(f"no checkpoint under {Path(results_dir) / 'models'}")
+    return rows

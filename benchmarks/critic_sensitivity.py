@@ -28,9 +28,12 @@ if __package__ in (None, ""):
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
-from benchmarks._common import level_values, write_commented_csv  # noqa: E402
+from benchmarks._common import (  # noqa: E402
+    level_values,
+    measure_checkpoints,  # noqa: E402
+    write_commented_csv,
+)
 from benchmarks.mazes import ent_coef_of  # noqa: E402
-from benchmarks.mujoco import measure_checkpoints  # noqa: E402
 
 COLUMNS = (
     "env",

@@ -39,10 +39,13 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
-from benchmarks._common import level_values, write_commented_csv  # noqa: E402
+from benchmarks._common import (  # noqa: E402
+    level_values,
+    measure_checkpoints,  # noqa: E402
+    write_commented_csv,
+)
 from benchmarks.maze_diagnostics import model_levels, sample_actions  # noqa: E402
 from benchmarks.mazes import ent_coef_of  # noqa: E402
-from benchmarks.mujoco import measure_checkpoints  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 
 REWARD_TERMS = ("reward_survive", "reward_forward", "reward_ctrl", "reward_contact")

@@ -27,8 +27,10 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
-from benchmarks._common import write_commented_csv  # noqa: E402
-from benchmarks.mujoco import measure_checkpoints  # noqa: E402
+from benchmarks._common import (
+    measure_checkpoints,  # noqa: E402
+    write_commented_csv,  # noqa: E402
+)
 
 COLUMNS = ("env", "arm", "seed", "checkpoint_steps", "mean_log_pi", "mean_log_std", "saturated_share")
 

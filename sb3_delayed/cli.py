@@ -1,7 +1,9 @@
-"""Command line of sb3-delayed: ``sb3-delayed {train, enjoy, plot, demo}`` (also ``python -m sb3_delayed``).
+"""Command line of sb3-delayed: ``sb3-delayed {train, enjoy, compare, report, plot, demo}`` (also
+``python -m sb3_delayed``).
 
 ``train`` and ``enjoy`` are rl_zoo3's own scripts with GSAC registered, so they take every zoo flag;
-``plot`` draws GSAC against SAC from a log folder; ``demo`` is the quick tour run by ``make demo``.
+``compare`` trains arms x envs x seeds (resumable) and ``report`` summarises its folder; ``plot`` draws
+GSAC against SAC from a log folder; ``demo`` is the quick tour run by ``make demo``.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
-USAGE = """usage: sb3-delayed {train,enjoy,plot,demo} [options]
+USAGE = """usage: sb3-delayed {train,enjoy,compare,report,plot,demo} [options]
 
 commands:
   train   train an agent with rl_zoo3 (gsac registered, every zoo algorithm and flag kept);
@@ -19,6 +21,9 @@ commands:
               sb3-delayed train --algo gsac --env Pendulum-v1 -P
   enjoy   replay a trained agent with rl_zoo3's enjoy (-f defaults to logs), e.g.
               sb3-delayed enjoy --algo gsac --env Pendulum-v1 --no-render
+  compare arms x envs x seeds through rl_zoo3, resumable (rerun = resume), then the report, e.g.
+              sb3-delayed compare --envs Pendulum-v1 --arms sac gsac --seeds 0 1 --steps 2000
+  report  IQM, probability of improvement, profiles and curves of a compare folder
   plot    learning curves of gsac against sac from a log folder, written to PNG
   demo    GSAC on Pendulum-v1 and the corridor, geometric against delayed discount (make demo)
 
@@ -38,6 +43,18 @@ def _enjoy(argv: Sequence[str]) -> None:
     enjoy(argv)
 
 
+def _compare(argv: Sequence[str]) -> None:
+    from sb3_delayed.compare.command import compare_main
+
+    compare_main(argv)
+
+
+def _report(argv: Sequence[str]) -> None:
+    from sb3_delayed.compare.command import report_main
+
+    report_main(argv)
+
+
 def _plot(argv: Sequence[str]) -> None:
     from sb3_delayed.zoo.plotting import plot_main
 
@@ -53,6 +70,8 @@ def _demo(argv: Sequence[str]) -> None:
 COMMANDS: dict[str, Callable[[Sequence[str]], None]] = {
     "train": _train,
     "enjoy": _enjoy,
+    "compare": _compare,
+    "report": _report,
     "plot": _plot,
     "demo": _demo,
 }

@@ -1,8 +1,9 @@
-"""MuJoCo benchmark runner and report (benchmarks/mujoco.py, benchmarks/report.py) on tiny budgets.
+"""MuJoCo benchmark (benchmarks/mujoco.py, a configuration of ``sb3-delayed compare``, and
+benchmarks/report.py) on tiny budgets.
 
-The runner is exercised on Pendulum-v1 with tiny networks through exactly the code a MuJoCo run
-takes (rl-zoo experiment manager, EvalCallback, checkpoints); the report on synthetic histories whose
-statistics are recomputed here independently.
+The runs are exercised on Pendulum-v1 with tiny networks through exactly the code a MuJoCo run takes
+(rl-zoo experiment manager, EvalCallback, checkpoints: ``sb3_delayed.compare.runs``); the report on
+synthetic histories whose statistics are recomputed here independently.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ if str(REPO_ROOT) not in sys.path:
 
 from benchmarks import _common, report  # noqa: E402
 from benchmarks import mujoco as runner  # noqa: E402
+from sb3_delayed.compare import runs  # noqa: E402
 
 TINY = """
 Pendulum-v1:
@@ -113,28 +115,28 @@ def test_incomplete_checkpoint_and_status_files_are_never_taken_as_done(tmp_path
     (root / "ckpt_0000000200").mkdir()
     (root / "ckpt_0000000200" / "model.zip").write_bytes(b"")
     _common.atomic_write_json(root / "ckpt_0000000200" / "state.json", {"timesteps": 200})
-    path, state = runner.latest_checkpoint(root)
+    path, state = runs.latest_checkpoint(root)
     assert path.name == "ckpt_0000000200" and state["timesteps"] == 200
 
-    job = runner.Job("Pendulum-v1", "sac", 0, 1000, str(tmp_path), str(tmp_path))
-    assert runner.job_status(job) == "new"
+    job = runs.Job("Pendulum-v1", "sac", 0, 1000, str(tmp_path), "sac")
+    assert runs.job_status(job) == "new"
     info = _common.run_dir(tmp_path, "Pendulum-v1", "sac", 0) / "run.json"
     info.parent.mkdir(parents=True)
     info.write_text('{"timesteps": 10')  # half-written by a writer that was not atomic
-    assert runner.job_status(job) == "new"
+    assert runs.job_status(job) == "new"
     _common.atomic_write_json(info, {"timesteps": 600})
-    assert runner.job_status(job) == "partial"
+    assert runs.job_status(job) == "partial"
     _common.atomic_write_json(info, {"timesteps": 1000})
-    assert runner.job_status(job) == "done"
+    assert runs.job_status(job) == "done"
 
 
 def test_history_without_checkpoint_is_archived_not_overwritten(tmp_path: Path):
     out_dir = tmp_path / "run"
-    assert runner.archive_orphaned_history(out_dir) is None
+    assert runs.archive_orphaned_history(out_dir) is None
     history = _common.EvalHistory([200], [[-1.0, -2.0]], [[200, 200]], [1.5])
     history.save_csv(out_dir / "evaluations.csv")
     _common.atomic_write_json(out_dir / "run.json", {"timesteps": 200})
-    archive = runner.archive_orphaned_history(out_dir)
+    archive = runs.archive_orphaned_history(out_dir)
     assert archive == out_dir / "restarted_0" and not (out_dir / "evaluations.csv").exists()
     assert _common.EvalHistory.load_csv(archive / "evaluations.csv") == history
     assert json.loads((archive / "run.json").read_text()) == {"timesteps": 200}
@@ -151,7 +153,7 @@ def test_newest_checkpoints_of_the_chosen_runs_only(tmp_path: Path):
 
     def chosen(**choose):
         return [(env, arm, seed, int(path.name[5:])) for env, arm, seed, path in
-                runner.newest_checkpoints(tmp_path, **choose)]  # fmt: skip
+                _common.newest_checkpoints(tmp_path, **choose)]  # fmt: skip
 
     ant, hopper_gsac, hopper_sac = ("Ant-v5", "sac", 1, 200), ("Hopper-v5", "gsac_d1", 1, 200), runs[1]
     assert chosen() == [ant, hopper_gsac, hopper_sac]  # the newest checkpoint of each run
@@ -160,12 +162,12 @@ def test_newest_checkpoints_of_the_chosen_runs_only(tmp_path: Path):
 
 
 def test_job_validation_names_the_bad_argument(tmp_path: Path):
-    with pytest.raises(ValueError, match="arm"):
-        runner.Job("Pendulum-v1", "td3", 0, 1000, str(tmp_path), str(tmp_path)).validate()
     with pytest.raises(ValueError, match="checkpoint_freq"):
-        runner.Job("Pendulum-v1", "sac", 0, 1000, "", "", eval_freq=200, checkpoint_freq=300).validate()
-    with pytest.raises(ValueError, match="n_timesteps"):
-        runner.Job("Pendulum-v1", "sac", 0, 1100, "", "", eval_freq=200, checkpoint_freq=200).validate()
+        runs.Job("Pendulum-v1", "sac", 0, 1000, "", "sac", eval_freq=200, checkpoint_freq=300).validate()
+    with pytest.raises(ValueError, match="multiple of eval_freq"):
+        runs.Job("Pendulum-v1", "sac", 0, 1100, "", "sac", eval_freq=200, checkpoint_freq=200).validate()
+    with pytest.raises(ValueError, match="eval_episodes"):
+        runs.Job("Pendulum-v1", "sac", 0, 1000, "", "sac", eval_episodes=0).validate()
 
 
 DELAYS = {
@@ -179,34 +181,28 @@ DELAYS = {
 
 
 def test_shipped_settings_differ_only_by_the_delay():
+    from sb3_delayed.compare.arms import parse_arms
+    from sb3_delayed.compare.sweep import arm_entries, config_files
+
+    arms = parse_arms(list(_common.ARM_SPECS.values()))
+    assert [arm.name for arm in arms] == list(_common.ARM_SPECS)
     for conf in ("paper", "default"):
-        folder = runner.default_hyperparams_dir(conf)
+        files = config_files({"sac", "gsac"}, runner.default_hyperparams_dir(conf), None)
         for env_id in _common.ALL_MUJOCO_ENVS:
-            base = dict(env_id=env_id, seed=0, n_timesteps=5000, results_dir="", hyperparams_dir=str(folder))
-            algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm="sac", **base))
-            assert (algo, overrides, differences) == ("sac", {}, {})
-            algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm="sac_g995", **base))
-            assert (algo, overrides, differences) == ("sac", {"gamma": 0.995}, {})
+            entries, notes = arm_entries(arms, env_id, files)  # refuses entries that differ beyond the delay
+            assert notes == [f"{env_id}: SAC and GSAC read the same entry apart from GSAC's own keys"]
+            assert entries["sac_g995"]["gamma"] == 0.995
             for arm, delay in DELAYS.items():
-                algo, _, overrides, differences = runner.arm_hyperparams(runner.Job(arm=arm, **base))
-                assert algo == "gsac" and differences == {}, (conf, env_id, differences)
-                assert overrides["delay"] == delay
-                assert overrides.get("entropy_scale", "step") == ("mass" if arm.endswith("_mass") else "step")
-                assert overrides.get("matmul_precision") == ("bf16" if arm.endswith("_bf16") else None)
+                entry = entries[arm]
+                assert entry["delay"] == delay and len(entry["gammas"]) == delay + 1
+                default_scale = "step" if conf == "paper" else "mass"
+                assert entry.get("entropy_scale", "mass") == (
+                    "mass" if arm.endswith("_mass") else default_scale
+                )
+                assert entry.get("matmul_precision") == ("bf16" if arm.endswith("_bf16") else None)
                 # every arm pins its criterion: the paper's one-hot L_D, or Phi_0 + 0.1 Phi_1 (the default)
                 one_hot = [0.0] * delay + [1.0]
-                assert overrides["delay_weights"] == ([1.0, 0.1] if arm.endswith("_w01") else one_hot)
-                assert len(overrides.get("gammas", [0.99] * (delay + 1))) == delay + 1
-
-
-def test_settings_differing_beyond_the_delay_are_reported(tmp_path: Path, tiny_hyperparams: Path):
-    gsac = (tiny_hyperparams / "gsac.yml").read_text().replace("batch_size: 32", "batch_size: 64")
-    (tiny_hyperparams / "gsac.yml").write_text(gsac)
-    job = runner.Job("Pendulum-v1", "gsac_d1", 0, 1000, str(tmp_path), str(tiny_hyperparams))
-    _, _, overrides, differences = runner.arm_hyperparams(job)
-    assert differences == {"batch_size": {"sac": 32, "gsac": 64}}
-    # the entry's two discounts already fit delay 1; the arm pins the paper's criterion
-    assert overrides == {"delay": 1, "delay_weights": [0.0, 1.0]}
+                assert entry["delay_weights"] == ([1.0, 0.1] if arm.endswith("_w01") else one_hot)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -222,19 +218,19 @@ def test_killed_run_resumes_without_gap_or_duplicate(tmp_path: Path, tiny_hyperp
         cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
     )  # fmt: skip
     deadline = time.monotonic() + 120
-    while not ckpt_root.is_dir() or runner.latest_checkpoint(ckpt_root) is None:
+    while not ckpt_root.is_dir() or runs.latest_checkpoint(ckpt_root) is None:
         assert process.poll() is None, process.stderr.read().decode()[-2000:]
         assert time.monotonic() < deadline, "no checkpoint within 120 s"
         time.sleep(0.05)
     process.send_signal(signal.SIGKILL)
     process.wait()
     process.stderr.close()
-    _, state = runner.latest_checkpoint(ckpt_root)
+    _, state = runs.latest_checkpoint(ckpt_root)
     killed_at = state["timesteps"]
     assert killed_at < 800, "the run finished before it could be killed"
     run_dir = _common.run_dir(results, "Pendulum-v1", "gsac_d2", 0)
     assert json.loads((run_dir / "run.json").read_text())["status"] == "running"
-    assert runner.job_status(runner.make_jobs(runner.make_parser().parse_args(argv), 800)[0]) == "partial"
+    assert json.loads((run_dir / "run.json").read_text())["timesteps"] < 800
     before = _common.EvalHistory.from_dict(state["evaluations"])
     assert before.timesteps == list(range(200, killed_at + 1, 200))
 
@@ -249,7 +245,7 @@ def test_killed_run_resumes_without_gap_or_duplicate(tmp_path: Path, tiny_hyperp
     info = json.loads((run_dir / "run.json").read_text())
     assert (info["status"], info["timesteps"], info["resumes"]) == ("done", 800, 1)
     assert info["hyperparams"]["delay"] == 2 and info["hyperparams"]["gammas"] == [0.99] * 3
-    ckpt, final_state = runner.latest_checkpoint(ckpt_root)
+    ckpt, final_state = runs.latest_checkpoint(ckpt_root)
     assert final_state["timesteps"] == 800
     with np.load(ckpt / "replay_buffer.npz") as data:  # the buffer was restored, not refilled from empty
         assert int(data["pos"]) == 800
@@ -260,7 +256,7 @@ def test_killed_run_resumes_without_gap_or_duplicate(tmp_path: Path, tiny_hyperp
 
     # a finished run is skipped: nothing is rewritten
     stamp = (run_dir / "evaluations.csv").stat().st_mtime_ns
-    assert runner.run_job(runner.make_jobs(runner.make_parser().parse_args(argv), 800)[0])["skipped"]
+    assert runner.main(argv) == 0
     assert (run_dir / "evaluations.csv").stat().st_mtime_ns == stamp
 
 
@@ -363,7 +359,7 @@ def test_report_statistics_match_an_independent_computation(tmp_path: Path):
         tmp_path / "normalisers.csv", delimiter=",", names=True, dtype=None, encoding=None
     )
     assert len(written) == 4
-    for budget, env_id, low, high in written:
+    for budget, env_id, low, high, *_sources in written:
         assert (low, high) == pytest.approx(bounds(env_id, budget), rel=1e-5)
 
     for budget, n_runs in ((50_000, 3), (100_000, 2)):  # common number of runs across the two envs
@@ -438,8 +434,10 @@ def test_report_of_chosen_arms_and_envs_into_another_folder(tmp_path: Path):
     assert (out / "summary.md").is_file() and (out / "aggregate.png").is_file()
     # per-env rows do not depend on which other envs are reported
     key = lambda r: (r["scope"], r["metric"], r["arm"])  # noqa: E731
-    per_env = {key(r): r["value"] for r in full if r["scope"] == "EnvA-v0" and r["metric"].startswith("mean")}
-    assert per_env == {key(r): r["value"] for r in rows if r["metric"].startswith("mean")}
+    per_env = {
+        key(r): r["value"] for r in full if r["scope"] == "EnvA-v0" and r["metric"].startswith("mean_return")
+    }
+    assert per_env == {key(r): r["value"] for r in rows if r["metric"].startswith("mean_return")}
     rows = report.make_report(tmp_path, budgets=[50_000], reps=200, arms=["sac"], out_dir=out)
     assert {r["arm"] for r in rows} == {"sac"} and not any(r["metric"].startswith("prob") for r in rows)
     with pytest.raises(ValueError, match="baseline"):
@@ -517,11 +515,12 @@ def test_critic_sensitivity_terms_and_buffer_round_trip(tmp_path):
 
 
 def test_every_arm_has_its_own_figure_colour():
-    from benchmarks import report
     from benchmarks._common import ARMS
+    from sb3_delayed.compare.report import arm_colors
 
-    assert set(report.ARM_COLORS) == set(ARMS)
-    assert len(set(report.ARM_COLORS.values())) == len(ARMS)
+    colors = arm_colors(ARMS)
+    assert set(colors) == set(ARMS) and len(set(colors.values())) == len(ARMS)
+    assert colors["sac"] == "C0"  # the baseline first, then the other arms by name
 
 
 def test_episode_soft_level_values_by_hand():

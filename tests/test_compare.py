@@ -1,0 +1,253 @@
+"""``sb3-delayed compare``: arms, entries, claims, and a sweep killed with SIGKILL then rerun and extended.
+
+The sweeps train Pendulum-v1 with tiny networks (hyperparameter files written by the tests) for a few
+hundred steps: they check the bookkeeping, not learning.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from sb3_delayed import cli
+from sb3_delayed.compare.arms import (
+    Arm,
+    ArmError,
+    arm_entry,
+    entry_differences,
+    matched_gamma,
+    parse_arm,
+    parse_arms,
+)
+from sb3_delayed.compare.runs import claim_run, release_claim
+from sb3_delayed.compare.storage import EvalHistory, read_json
+from sb3_delayed.compare.sweep import arm_entries
+from sb3_delayed.discount import DelayedDiscount
+
+TINY = """Pendulum-v1:
+  n_timesteps: 1000
+  policy: 'MlpPolicy'
+  learning_starts: 50
+  batch_size: 32
+  buffer_size: 5000
+  policy_kwargs: "dict(net_arch=[16])"
+"""
+
+
+@pytest.fixture
+def tiny_conf(tmp_path: Path) -> Path:
+    folder = tmp_path / "conf"
+    folder.mkdir()
+    (folder / "sac.yml").write_text(TINY)
+    (folder / "gsac.yml").write_text(TINY + "  delay: 1\n  gammas: [0.99, 0.99]\n")
+    return folder
+
+
+# ----------------------------------------------------------------------------------------------
+# Arms and entries
+# ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "spec, expected",
+    [
+        ("sac", Arm("sac", "sac", {})),
+        ("GSAC", Arm("gsac", "gsac", {})),
+        ("sac:gamma=0.995", Arm("sac_gamma0.995", "sac", {"gamma": 0.995})),
+        ("gsac:delay_weights=[0,1]@paper", Arm("paper", "gsac", {"delay_weights": [0, 1]})),
+        (
+            "gsac:delay=2,delay_weights=[0, 0, 1],entropy_scale=step",
+            Arm(
+                "gsac_delay2_delay_weights0-0-1_entropy_scalestep",
+                "gsac",
+                {"delay": 2, "delay_weights": [0, 0, 1], "entropy_scale": "step"},
+            ),
+        ),
+        ("sac:matched", Arm("sac_matched", "sac", {}, matched=True)),
+    ],
+)
+def test_arm_specs(spec, expected):
+    assert parse_arm(spec, {"sac", "gsac"}) == expected
+
+
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ("ppo", "unknown algorithm 'ppo'"),
+        (":gamma=1", "no algorithm"),
+        ("sac:gamma", "is not KEY=VALUE"),
+        ("sac:gamma=[0.9", "not YAML"),
+        ("gsac:matched", "'matched' is an option of sac only"),
+        ("sac:matched,gamma=0.99", "do not give both"),
+        ("sac@bad/name", "letters, digits"),
+    ],
+)
+def test_bad_arm_specs(spec, message):
+    with pytest.raises(ArmError, match=message):
+        parse_arm(spec, {"sac", "gsac"})
+
+
+def test_arm_lists():
+    with pytest.raises(ArmError, match="appear twice"):
+        parse_arms(["sac", "sac"])
+    with pytest.raises(ArmError, match="add a gsac arm"):
+        parse_arms(["sac", "sac:matched"])
+    assert [arm.name for arm in parse_arms(["sac", "sac@sac2"])] == ["sac", "sac2"]
+
+
+def test_entries_and_the_matched_discount():
+    # a delay override extends the entry's gammas with its last discount
+    entry = arm_entry(parse_arm("gsac:delay=2"), {"delay": 1, "gammas": [0.99, 0.98], "batch_size": 64})
+    assert entry == {"delay": 2, "gammas": [0.99, 0.98, 0.98], "batch_size": 64}
+    assert matched_gamma({"delay": 1, "gammas": [0.99, 0.99]}) == pytest.approx(
+        DelayedDiscount([0.99, 0.99], [1.0, 0.1]).matched_gamma(), abs=1e-6
+    )
+    assert matched_gamma({"delay": 1, "gammas": [0.99, 0.99], "delay_weights": [0, 1]}) == pytest.approx(
+        198 / 199, abs=1e-6
+    )
+    # SAC's gamma against GSAC's gamma_0; GSAC's own keys never count
+    assert (
+        entry_differences({"gamma": 0.99, "tau": 0.01}, {"gammas": [0.99, 0.9], "delay": 1, "tau": 0.01})
+        == {}
+    )
+    assert entry_differences({"gamma": 0.98}, {"gammas": [0.99, 0.99]}) == {"gamma": (0.98, 0.99)}
+    assert entry_differences({"tau": 0.01}, {"tau": 0.02}) == {"tau": (0.01, 0.02)}
+
+
+def test_entries_that_differ_are_refused_by_name(tiny_conf: Path):
+    (tiny_conf / "gsac.yml").write_text(TINY.replace("batch_size: 32", "batch_size: 64") + "  delay: 1\n")
+    files = {"sac": tiny_conf / "sac.yml", "gsac": tiny_conf / "gsac.yml"}
+    arms = parse_arms(["sac", "gsac", "sac:matched"])
+    with pytest.raises(ArmError, match="batch_size: sac 32, gsac 64"):
+        arm_entries(arms, "Pendulum-v1", files)
+    entries, notes = arm_entries(arms, "Pendulum-v1", files, allow_different_entries=True)
+    assert entries["sac_matched"]["gamma"] == matched_gamma(entries["gsac"])
+    assert "differ in ['batch_size'] (allowed)" in notes[0] and "sac_matched is SAC with gamma" in notes[1]
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--envs", "NoSuchEnv-v0", "--steps", "100"], "unknown environment 'NoSuchEnv-v0'"),
+        (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "sac", "tqcc"], "unknown algorithm 'tqcc'"),
+        (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "sac:gamma"], "is not KEY=VALUE"),
+        (["--envs", "Pendulum-v1", "--steps", "100", "--conf-file", "sac"], "--conf-file expects KEY=VALUE"),
+    ],
+)
+def test_compare_errors_are_one_line(argv, message, capsys, tmp_path):
+    assert cli.main(["compare", *argv, "--results-dir", str(tmp_path / "out")]) == 2
+    error = capsys.readouterr().err.strip()
+    assert (
+        message in error and len(error.splitlines()) == 1 and error.startswith("sb3-delayed compare: error:")
+    )
+
+
+def test_claims(tmp_path: Path):
+    root = tmp_path / "run"
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        root.mkdir()
+        (root / "claim.json").write_text(f'{{"pid": {holder.pid}, "host": "{os.uname().nodename}"}}')
+        assert not claim_run(root)  # a live holder on this host
+    finally:
+        holder.kill()
+        holder.wait()
+    assert claim_run(root)  # the holder died: taken over
+    assert claim_run(root)  # ours already
+    assert read_json(root / "claim.json")["pid"] == os.getpid()
+    release_claim(root)
+    assert not (root / "claim.json").exists()
+
+
+# ----------------------------------------------------------------------------------------------
+# Sweeps
+# ----------------------------------------------------------------------------------------------
+def compare_command(results: Path, conf: Path, steps: int, *extra: str) -> list[str]:
+    return [
+        sys.executable, "-m", "sb3_delayed", "compare", "--envs", "Pendulum-v1", "--arms", "sac", "gsac",
+        "--seeds", "0", "--steps", str(steps), "--eval-freq", "100", "--eval-episodes", "1",
+        "--results-dir", str(results), "--conf-dir", str(conf), "--no-random-scores", "--no-progress", *extra,
+    ]  # fmt: skip
+
+
+def histories(results: Path) -> dict[str, list[int]]:
+    return {
+        path.parent.parent.name: EvalHistory.load_csv(path).timesteps
+        for path in sorted(results.glob("runs/Pendulum-v1/*/seed_0/evaluations.csv"))
+    }
+
+
+def test_a_killed_sweep_resumes_without_gap_or_duplicate_and_extends(tmp_path: Path, tiny_conf: Path):
+    results = tmp_path / "results"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    process = subprocess.Popen(
+        compare_command(results, tiny_conf, 400, "--no-report"), env=env, cwd=tmp_path,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not list(results.glob("models/Pendulum-v1/sac/seed_0/ckpt_*/state.json")):  # one checkpoint
+        assert process.poll() is None and time.monotonic() < deadline, "the sweep ended before a checkpoint"
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGKILL)  # kill -9, mid-run
+    process.wait()
+    assert read_json(results / "runs/Pendulum-v1/sac/seed_0/run.json")["timesteps"] < 400
+
+    run = lambda steps: subprocess.run(  # noqa: E731
+        compare_command(results, tiny_conf, steps, "--no-report"), env=env, cwd=tmp_path,
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    finished = run(400)
+    assert finished.returncode == 0, finished.stderr
+    assert histories(results) == {"gsac": [100, 200, 300, 400], "sac": [100, 200, 300, 400]}
+    resumed = read_json(results / "runs/Pendulum-v1/sac/seed_0/run.json")
+    assert resumed["resumes"] == 1 and resumed["timesteps"] == 400 and resumed["status"] == "done"
+
+    extended = run(600)  # a larger budget goes on from the final checkpoints
+    assert extended.returncode == 0, extended.stderr
+    assert histories(results) == {
+        "gsac": [100, 200, 300, 400, 500, 600],
+        "sac": [100, 200, 300, 400, 500, 600],
+    }
+    assert read_json(results / "runs/Pendulum-v1/gsac/seed_0/run.json")["resumes"] >= 1
+    assert "budget 600 steps: 0 runs done, 2 to run" in extended.stdout
+    again = run(600)
+    assert "budget 600 steps: 2 runs done, 0 to run" in again.stdout
+
+
+def test_two_commands_on_one_folder_train_each_run_once(tmp_path: Path, tiny_conf: Path):
+    results = tmp_path / "results"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    command = compare_command(results, tiny_conf, 300, "--no-report")
+    first, second = (
+        subprocess.Popen(
+            command, env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+        )
+        for _ in range(2)
+    )
+    outputs = [process.communicate(timeout=300)[0] for process in (first, second)]
+    assert first.returncode == 0 and second.returncode == 0
+    assert histories(results) == {"gsac": [100, 200, 300], "sac": [100, 200, 300]}
+    # each run was set up once (rl-zoo prints this line when it builds a run)
+    logs = [path.read_text() for path in results.glob("runs/Pendulum-v1/*/seed_0/train.log")]
+    assert sum(log.count("Loading hyperparameters from") for log in logs) == 2
+    for arm in ("sac", "gsac"):
+        assert read_json(results / f"runs/Pendulum-v1/{arm}/seed_0/run.json")["resumes"] == 0
+    assert all("budget 300 steps" in output for output in outputs)
+
+
+def test_compare_writes_the_report_from_any_folder(tmp_path: Path, tiny_conf: Path):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    command = compare_command(Path("out"), tiny_conf, 200)
+    command[command.index("--seeds") + 1 : command.index("--seeds") + 2] = ["0", "1"]
+    done = subprocess.run(command, cwd=elsewhere, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "OMP_NUM_THREADS": "1"})  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    out = elsewhere / "out"
+    assert (out / "summary.md").is_file() and (out / "curves.png").is_file()
+    assert "sb3-delayed compare" in (out / "COMMAND.txt").read_text()
+    assert len(list(out.glob("runs/Pendulum-v1/*/seed_*/evaluations.csv"))) == 4
