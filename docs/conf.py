@@ -54,6 +54,8 @@ nitpick_ignore_regex = [
      r"BaseFeaturesExtractor|SACPolicy|SAC|NStepReplayBuffer|ExperimentManager|TrialState|Trial|"
      r"EzPickle|Maze|PointEnv|Env|Space|ActType|ObsType|Self[A-Za-z]*)"),
     (r"py:class", r"(collections\.abc|typing|pathlib|argparse|os)\..*"),
+    # dataclass fields typed dict[str, Any] / tuple[str, ...]: Sphinx splits their type at the comma
+    (r"py:class", r"(dict|tuple)\[str"),
     (r"py:class", r"(Path|PathLike|Sequence|Mapping|Callable|Iterable|Iterator|Any)"),
 ]
 

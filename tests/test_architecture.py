@@ -31,9 +31,10 @@ LAYERS: dict[str, int] = {
     "evaluation": 3,
     "experiments": 3,
     "zoo": 4,
-    "cli": 5,
-    "__main__": 6,
-    "": 6,  # the package itself (sb3_delayed/__init__.py)
+    "compare": 5,
+    "cli": 6,
+    "__main__": 7,
+    "": 7,  # the package itself (sb3_delayed/__init__.py)
 }
 
 

@@ -2,6 +2,7 @@
 
 from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer, DelayedReplayBufferSamples
 from sb3_delayed.gsac.critics import StackedLinear, VectorizedCritic
+from sb3_delayed.gsac.elapsed_steps import ElapsedStepVecEnv
 from sb3_delayed.gsac.gsac import GSAC
 from sb3_delayed.gsac.options import default_delay_weights
 from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
@@ -11,6 +12,7 @@ __all__ = [
     "CnnPolicy",
     "DelayedNStepReplayBuffer",
     "DelayedReplayBufferSamples",
+    "ElapsedStepVecEnv",
     "GSACPolicy",
     "MlpPolicy",
     "MultiInputPolicy",
