@@ -89,6 +89,11 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
         "gsac",
         {"entropy_scale": "mass", "delay_weights": [1.0, 0.1], "criterion_origin": "episode"},
     ),
+    # the stationary candidate: a termination enters an absorbing state paying (1 - gamma_0) r per step
+    "gsac_absorbing": (
+        "gsac",
+        {"entropy_scale": "mass", "delay_weights": [1.0, 0.1], "terminal_targets": "absorbing"},
+    ),
 }
 ALGOS = tuple(ARMS)
 #: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the
@@ -104,6 +109,7 @@ ALGO_NAMES = {
     "gsac_n16": "GSAC (D=1, n=16)",
     "gsac_w01": "GSAC (D=1, mass, Phi_0 + 0.1 Phi_1)",
     "gsac_episode": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start)",
+    "gsac_absorbing": "GSAC (Phi_0 + 0.1 Phi_1, absorbing terminal targets)",
 }
 DELAY_KEYS = (
     "delay",
