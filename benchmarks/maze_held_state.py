@@ -34,6 +34,7 @@ import numpy as np  # noqa: E402
 
 from benchmarks._common import level_values, read_json, write_commented_csv  # noqa: E402
 from benchmarks.maze_diagnostics import model_levels  # noqa: E402
+from benchmarks.maze_stall import timed  # noqa: E402
 from benchmarks.mazes import ALGO_NAMES, MAZES, arm_class  # noqa: E402
 
 COLUMNS = (
@@ -62,7 +63,9 @@ def measure(model, env: gym.Env, gamma: float) -> tuple[list[dict], int]:
     _, weights, scale = model_levels(model)
     rows = []
     for goal, position in maze.goal_positions.items():
-        held = np.tile(np.concatenate([position, [0.0, 0.0]]).astype(np.float32), (len(ACTIONS), 1))
+        # (a time-indexed GSAC's values are read at elapsed step 0)
+        held = timed(model, np.concatenate([position, [0.0, 0.0]]).astype(np.float32), 0)
+        held = np.tile(held, (len(ACTIONS), 1))
         levels = level_values(model, held, ACTIONS).mean(axis=1)  # (D+1,)
         rows.append(
             {"goal": goal, "held_q0": float(levels[0]), "held_criterion": float(scale * weights @ levels),
