@@ -59,6 +59,7 @@ from benchmarks._common import (  # noqa: E402
     end_last_episode,
     read_json,
 )
+from sb3_delayed.compare.arms import GSAC_ONLY_KEYS  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
 from sb3_delayed.evaluation import GOALS, PerCellEvaluation, evaluate_per_cell, plot_per_cell  # noqa: E402
@@ -111,17 +112,7 @@ ALGO_NAMES = {
     "gsac_episode": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start)",
     "gsac_absorbing": "GSAC (Phi_0 + 0.1 Phi_1, absorbing terminal targets)",
 }
-DELAY_KEYS = (
-    "delay",
-    "gammas",
-    "delay_weights",
-    "delayed_update_ratio",
-    "critic_layout",
-    "normalize_levels",
-    "entropy_scale",
-    "terminal_targets",
-    "criterion_origin",
-)
+DELAY_KEYS = GSAC_ONLY_KEYS  # the keys by which a GSAC entry may differ from the SAC one
 SAC_GAMMA = 0.99
 
 

@@ -23,6 +23,7 @@ if __package__ in (None, ""):  # run as a script: import ``benchmarks`` from the
     sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _here]
     sys.path.insert(0, str(_here.parent))
 
+from sb3_delayed.compare.command import add_report_arguments, run_report  # noqa: E402
 from sb3_delayed.compare.report import (  # noqa: E402, F401 (re-exported for the benchmark's tests)
     DEFAULT_BASELINE,
     load_histories,
@@ -39,29 +40,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--results-dir", default=str(Path(__file__).resolve().parent.parent / "results" / "mujoco")
     )
-    parser.add_argument("--budgets", nargs="*", type=int, default=None, help="default: 50k, 100k, 200k, ...")
-    parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
-    parser.add_argument(
-        "--baseline", default=DEFAULT_BASELINE, help="arm the probability of improvement is over"
-    )
-    parser.add_argument("--arms", nargs="+", default=None, help="arms compared (default: every arm found)")
-    parser.add_argument("--envs", nargs="+", default=None, help="default: every env found")
-    parser.add_argument("--out", default=None, help="figures and summaries go here (default: --results-dir)")
+    add_report_arguments(parser)
     args = parser.parse_args(argv)
     command = shlex.join(["python", "benchmarks/report.py", *(sys.argv[1:] if argv is None else argv)])
     start = time.monotonic()
-    rows = make_report(
-        args.results_dir,
-        budgets=args.budgets,
-        reps=args.reps,
-        baseline=args.baseline,
-        arms=args.arms,
-        envs=args.envs,
-        out_dir=args.out,
-        command=command,
-    )
+    run_report(args, command)
     atomic_write_text(Path(args.out or args.results_dir) / "COMMAND_report.txt", command + "\n")
-    print(summary_markdown(rows, command, args.baseline))
     print(f"wall time: {time.monotonic() - start:.1f} s")
     return 0
 

@@ -16,6 +16,7 @@ pytest.importorskip("rl_zoo3")
 import rl_zoo3  # noqa: E402
 
 from sb3_delayed.cli import main  # noqa: E402
+from sb3_delayed.compare.arms import GSAC_ONLY_KEYS as DELAY_KEYS  # noqa: E402
 from sb3_delayed.zoo import hyperparams as hp  # noqa: E402
 from sb3_delayed.zoo.experiment import DelayedExperimentManager, train  # noqa: E402
 from sb3_delayed.zoo.hyperparams import HyperparameterError, hyperparams_dir, shipped_config  # noqa: E402
@@ -33,7 +34,7 @@ ENVS = [
     "sb3_delayed/UMaze-v0",
 ]
 MUJOCO = ["Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5", "Humanoid-v5"]
-DELAY_KEYS = {"delay", "gammas", "delay_weights", "delayed_update_ratio", "entropy_scale", "terminal_targets"}
+
 FILE_SETS = ["", "paper/"]
 
 

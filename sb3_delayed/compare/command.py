@@ -108,21 +108,23 @@ def compare_main(argv: Sequence[str]) -> None:
     )
 
 
-def report_main(argv: Sequence[str]) -> None:
-    from sb3_delayed.compare.report import make_report, summary_markdown
-
-    parser = argparse.ArgumentParser(
-        prog="sb3-delayed report", description="Statistics and figures of a results folder of compare."
-    )
-    parser.add_argument("results_dir")
+def add_report_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of a report (``sb3-delayed report`` and the benchmarks' report script)."""
     parser.add_argument("--baseline", default="sac", help="arm the probability of improvement is over")
     parser.add_argument("--arms", nargs="+", default=None, help="default: every arm found")
     parser.add_argument("--envs", nargs="+", default=None, help="default: every env found")
-    parser.add_argument("--budgets", nargs="*", type=int, default=None)
+    parser.add_argument("--budgets", nargs="*", type=int, default=None, help="default: 50k, 100k, 200k, ...")
     parser.add_argument("--best-scores", nargs="*", default=[], metavar="ENV=SCORE", help="the 1 of an env")
     parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
-    parser.add_argument("--out", default=None, help="default: the results folder")
-    args = parser.parse_args(list(argv))
+    parser.add_argument(
+        "--out", default=None, help="figures and summaries go here (default: the results folder)"
+    )
+
+
+def run_report(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
+    """``make_report`` with the parsed options of :func:`add_report_arguments`; prints the summary."""
+    from sb3_delayed.compare.report import make_report, summary_markdown
+
     best = {env: float(score) for env, score in _key_values(args.best_scores, "--best-scores").items()}
     rows = make_report(
         args.results_dir,
@@ -133,6 +135,16 @@ def report_main(argv: Sequence[str]) -> None:
         envs=args.envs,
         out_dir=args.out,
         best_scores=best or None,
-        command="sb3-delayed report " + shlex.join(argv),
+        command=command,
     )
-    print(summary_markdown(rows))
+    print(summary_markdown(rows, command, args.baseline))
+    return rows
+
+
+def report_main(argv: Sequence[str]) -> None:
+    parser = argparse.ArgumentParser(
+        prog="sb3-delayed report", description="Statistics and figures of a results folder of compare."
+    )
+    parser.add_argument("results_dir")
+    add_report_arguments(parser)
+    run_report(parser.parse_args(list(argv)), "sb3-delayed report " + shlex.join(argv))
