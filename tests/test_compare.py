@@ -251,3 +251,18 @@ def test_compare_writes_the_report_from_any_folder(tmp_path: Path, tiny_conf: Pa
     assert (out / "summary.md").is_file() and (out / "curves.png").is_file()
     assert "sb3-delayed compare" in (out / "COMMAND.txt").read_text()
     assert len(list(out.glob("runs/Pendulum-v1/*/seed_*/evaluations.csv"))) == 4
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["{tmp}"], "holds no evaluation history"),
+        (["{tmp}", "--best-scores", "Hopper-v5"], "--best-scores expects KEY=VALUE"),
+    ],
+)
+def test_report_errors_are_one_line(argv, message, capsys, tmp_path):
+    assert cli.main(["report", *(arg.format(tmp=tmp_path) for arg in argv)]) == 2
+    error = capsys.readouterr().err.strip()
+    assert (
+        message in error and len(error.splitlines()) == 1 and error.startswith("sb3-delayed report: error:")
+    )
