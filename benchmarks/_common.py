@@ -27,6 +27,7 @@ from sb3_delayed.compare.storage import (  # noqa: F401 (re-exported for the ben
     atomic_write_text,
     checkpoint_root,
     end_last_episode,
+    env_id_of,
     format_row,
     iter_runs,
     load_replay_buffer,
@@ -89,7 +90,7 @@ def newest_checkpoints(
     from sb3_delayed.compare.runs import latest_checkpoint
 
     for seed_dir in sorted(Path(results_dir).glob("models/*/*/seed_*")):
-        env_id, arm = seed_dir.parent.parent.name, seed_dir.parent.name
+        env_id, arm = env_id_of(seed_dir.parent.parent.name), seed_dir.parent.name
         seed = int(seed_dir.name.removeprefix("seed_"))
         if any(chosen is not None and value not in chosen for value, chosen in
                ((env_id, envs), (arm, arms), (seed, seeds))):  # fmt: skip
@@ -116,7 +117,7 @@ def _run_of(checkpoint: Path) -> tuple[Path, str, str, int]:
     seed_dir = checkpoint.parent
     return (
         seed_dir.parent.parent.parent.parent,
-        seed_dir.parent.parent.name,
+        env_id_of(seed_dir.parent.parent.name),
         seed_dir.parent.name,
         int(seed_dir.name.removeprefix("seed_")),
     )

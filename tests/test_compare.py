@@ -266,3 +266,16 @@ def test_report_errors_are_one_line(argv, message, capsys, tmp_path):
     assert (
         message in error and len(error.splitlines()) == 1 and error.startswith("sb3-delayed report: error:")
     )
+
+
+def test_namespaced_env_ids_are_one_folder(tmp_path: Path):
+    from sb3_delayed.compare.storage import checkpoint_root, iter_runs, run_dir
+
+    folder = run_dir(tmp_path, "sb3_delayed/UMaze-v0", "sac", 3)
+    assert folder == tmp_path / "runs" / "sb3_delayed__UMaze-v0" / "sac" / "seed_3"
+    assert (
+        checkpoint_root(tmp_path, "sb3_delayed/UMaze-v0", "sac", 3).parent.parent.name
+        == "sb3_delayed__UMaze-v0"
+    )
+    EvalHistory([100], [[1.0]], [[100]], [0.5]).save_csv(folder / "evaluations.csv")
+    assert [run[:3] for run in iter_runs(tmp_path)] == [("sb3_delayed/UMaze-v0", "sac", 3)]

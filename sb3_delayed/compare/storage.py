@@ -181,21 +181,35 @@ class EvalHistory:
 # ----------------------------------------------------------------------------------------------
 # Paths
 # ----------------------------------------------------------------------------------------------
+#: How a namespaced env id (``sb3_delayed/UMaze-v0``) is written as one folder name, and read back.
+_NAMESPACE_SEPARATOR = "__"
+
+
+def env_folder(env_id: str) -> str:
+    """The folder name of an env id: ``/`` of a namespace becomes ``__`` (``sb3_delayed__UMaze-v0``)."""
+    return env_id.replace("/", _NAMESPACE_SEPARATOR)
+
+
+def env_id_of(folder: str) -> str:
+    """The env id of a folder name written by :func:`env_folder`."""
+    return folder.replace(_NAMESPACE_SEPARATOR, "/")
+
+
 def run_dir(results_dir: str | os.PathLike, env_id: str, arm: str, seed: int) -> Path:
     """Folder of a run's committed results (evaluation history and status)."""
-    return Path(results_dir) / "runs" / env_id / arm / f"seed_{seed}"
+    return Path(results_dir) / "runs" / env_folder(env_id) / arm / f"seed_{seed}"
 
 
 def checkpoint_root(results_dir: str | os.PathLike, env_id: str, arm: str, seed: int) -> Path:
     """Folder of a run's bulky checkpoints (``models/`` is git-ignored)."""
-    return Path(results_dir) / "models" / env_id / arm / f"seed_{seed}"
+    return Path(results_dir) / "models" / env_folder(env_id) / arm / f"seed_{seed}"
 
 
 def iter_runs(results_dir: str | os.PathLike):
     """Yield ``(env_id, arm, seed, history_path)`` for every evaluation history under ``results_dir``."""
     for path in sorted(Path(results_dir).glob("runs/*/*/seed_*/evaluations.csv")):
         seed = int(path.parent.name.removeprefix("seed_"))
-        yield path.parent.parent.parent.name, path.parent.parent.name, seed, path
+        yield env_id_of(path.parent.parent.parent.name), path.parent.parent.name, seed, path
 
 
 # ----------------------------------------------------------------------------------------------
