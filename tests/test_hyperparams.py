@@ -250,3 +250,15 @@ def test_registered_envs_are_known():
     # the maze entries need our environments in gymnasium's registry
     for env_id in ENVS:
         assert env_id in gym.registry, env_id
+
+
+@pytest.mark.parametrize("algo", ["gsac", "sac"])
+def test_the_pointmaze_entry_builds_with_her(tmp_path, algo):
+    # gymnasium-robotics' goal-conditioned maze (registered by importing the package, as --gym-packages does)
+    import gymnasium_robotics  # noqa: F401
+    from stable_baselines3 import HerReplayBuffer
+
+    algos = register_algorithms()
+    model, saved = build_model(tmp_path, algo, "PointMaze_Medium-v3", None, buffer_size=1000)
+    assert type(model) is algos[algo] and isinstance(model.replay_buffer, HerReplayBuffer)
+    assert saved["n_timesteps"] == 200_000 and model.learning_starts == 1000

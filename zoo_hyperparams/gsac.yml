@@ -54,3 +54,15 @@ sb3_delayed/SMaze-v0: &maze-defaults
 
 sb3_delayed/UMaze-v0:
   <<: *maze-defaults
+
+# gymnasium-robotics' goal-conditioned PointMaze (sparse: 1 at every step within 0.45 of the goal, the
+# episode goes on; 600 steps for Medium), with HER as rl-zoo's robotics entries (FetchReach-v1) use it,
+# without observation normalisation. Needs --gym-packages gymnasium_robotics.
+PointMaze_Medium-v3:
+  n_timesteps: !!float 2e5
+  policy: 'MultiInputPolicy'
+  learning_starts: 1000
+  replay_buffer_class: HerReplayBuffer
+  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4)"
+  delay: 1
+  gammas: [0.99, 0.99]
