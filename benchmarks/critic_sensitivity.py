@@ -54,7 +54,10 @@ def value_terms(model, observations: th.Tensor, actions: th.Tensor) -> dict[str,
     levels = level_values(model, observations, actions)
     terms = {f"Q_{level}": values for level, values in enumerate(levels)}
     with th.no_grad():
-        terms["actor"] = model._actor_value_term(levels) if hasattr(model, "_actor_value_term") else levels[0]
+        if hasattr(model, "_actor_value_term"):  # (a time-indexed GSAC reads n from the observations)
+            terms["actor"] = model._actor_value_term(levels, observations=observations)
+        else:
+            terms["actor"] = levels[0]
     return terms
 
 

@@ -104,9 +104,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except HyperparameterError as error:
         print(f"sb3-delayed {command}: error: {error}", file=sys.stderr)
         return 2
-    except (ValueError, GymError) as error:
-        # bad input met inside rl_zoo3 or an algorithm (an unknown env id, a refused hyperparameter): one
-        # line; SB3_DELAYED_TRACEBACK=1 shows where it came from
+    except (ValueError, GymError, ImportError, OSError) as error:
+        # bad input met inside rl_zoo3 or an algorithm (an unknown env id, a refused hyperparameter), a
+        # missing optional package or an unreadable file: one line; SB3_DELAYED_TRACEBACK=1 shows where
         if os.environ.get("SB3_DELAYED_TRACEBACK"):
             raise
         message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__

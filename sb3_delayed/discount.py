@@ -122,13 +122,15 @@ class DelayedDiscount:
         return DelayedDiscount(self.gammas, self.gamma_power(n) @ self.weights)
 
     def shifted_weights(self, horizon: int) -> np.ndarray:
-        """The weights of ``shifted(n)`` for n = 0..horizon-1, each row rescaled to this criterion's mass,
-        shape (horizon, D+1); row 0 is ``weights``.
+        """The weights of ``shifted(n)`` for n = 0..horizon-1, each row rescaled by a positive factor to
+        ``sum_d |c_d| m_d = mass()`` (``m_d`` the level masses), shape (horizon, D+1); for non-negative
+        weights row 0 is ``weights`` and every row has this criterion's mass.
 
-        Rescaling by a positive factor does not change what a policy maximises, and keeps the rows at one
-        scale (``Gamma^n @ w`` itself decays like ``gamma^n``): row n is what GSAC's actor maximises after
-        n steps of an episode under ``criterion_origin="episode"``. Computed by the recursion
-        ``w_{n+1} = Gamma @ w_n`` with the rescaling at every step (no underflow for long horizons)."""
+        A positive factor does not change what a policy maximises, and it keeps the rows at one scale
+        (``Gamma^n @ w`` itself decays like ``gamma^n``; the absolute values keep the factor positive and
+        away from 0 for signed weights): row n is what GSAC's actor maximises after n steps of an episode
+        under ``criterion_origin="episode"``. Computed by the recursion ``w_{n+1} = Gamma @ w_n`` with
+        the rescaling at every step (no underflow for long horizons)."""
         horizon = int(horizon)
         if horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {horizon}")
@@ -136,10 +138,10 @@ class DelayedDiscount:
         if not mass > 0.0:
             raise ValueError(f"shifted weights need a positive criterion mass, got {mass} for {self!r}")
         rows = np.empty((horizon, self.n_levels))
-        rows[0] = self.weights
+        rows[0] = self.weights * (mass / float(np.abs(self.weights) @ masses))
         for n in range(1, horizon):
             shifted = self.gamma_matrix @ rows[n - 1]
-            rows[n] = shifted * (mass / float(shifted @ masses))
+            rows[n] = shifted * (mass / float(np.abs(shifted) @ masses))
         return rows
 
     def is_time_consistent(self, horizon: int = 1000) -> bool:

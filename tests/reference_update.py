@@ -26,7 +26,8 @@ def _finite(what: str, value: float) -> None:
 
 def _actor_weights(model: GSAC, observations) -> th.Tensor:
     """The actor's weights per sample ``(B, D+1)``: ``w``, or under ``criterion_origin="episode"`` the
-    weights of ``discount.shifted(n)`` rescaled to the mass of ``w``, n read from each observation."""
+    weights of ``discount.shifted(n)`` rescaled to ``sum_d |c_d| m_d = mass``, n read from each
+    observation."""
     if not model._time_indexed:
         return model._delay_weights[None]
     feature = observations["elapsed_step"][:, 0] if isinstance(observations, dict) else observations[:, -1]
@@ -34,7 +35,7 @@ def _actor_weights(model: GSAC, observations) -> th.Tensor:
     rows = []
     for n in (feature / model._step_scale).round().long().tolist():
         weights = model.discount.shifted(n).weights
-        rows.append(weights * mass / (weights @ masses))
+        rows.append(weights * mass / (np.abs(weights) @ masses))
     return th.as_tensor(np.array(rows), dtype=th.float32)
 
 

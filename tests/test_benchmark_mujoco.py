@@ -568,3 +568,38 @@ def test_episode_terms_of_small_models(tmp_path: Path):
         rows += [{"env": "Pendulum-v1", "arm": arm, "seed": 0, **row} for row in term_rows]
     episode_terms.plot_terms(rows, tmp_path / "terms.png")
     assert (tmp_path / "terms.png").stat().st_size > 0
+
+
+def test_her_replay_buffer_checkpoint_round_trip(tmp_path: Path):
+    # HER keeps each env's episode start and per-step info dicts: a resumed buffer closes the cut episode
+    from stable_baselines3 import HerReplayBuffer
+    from stable_baselines3.common.envs import BitFlippingEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    env = DummyVecEnv([lambda: BitFlippingEnv(n_bits=4, continuous=True, max_steps=5)])
+
+    def buffer():
+        return HerReplayBuffer(100, env.observation_space, env.action_space, env=env, device="cpu")
+
+    env.seed(0)
+    original, obs = buffer(), env.reset()
+    rng = np.random.default_rng(0)
+    while original.pos < 13 or original._current_ep_start[0] == original.pos:  # the last one unfinished
+        action = rng.uniform(-1, 1, (1, 4)).astype(np.float32)
+        next_obs, reward, done, infos = env.step(action)
+        stored = {k: v.copy() for k, v in next_obs.items()}
+        if done[0]:
+            stored = {k: v[None] for k, v in infos[0]["terminal_observation"].items()}
+        original.add(obs, stored, action, reward, done, infos)
+        obs = next_obs
+    cut, n = int(original._current_ep_start[0]), original.pos
+    _common.save_replay_buffer(original, tmp_path / "her.npz")
+    restored = buffer()
+    _common.load_replay_buffer(restored, tmp_path / "her.npz")
+    assert restored.pos == n and restored._current_ep_start.tolist() == [n]
+    np.testing.assert_array_equal(restored.ep_length[:cut, 0], original.ep_length[:cut, 0])  # finished ones
+    assert (original.ep_length[:cut, 0] > 0).all()
+    closed = restored.ep_length[cut:n, 0]  # the cut episode, closed at the resume
+    np.testing.assert_array_equal(closed, [n - cut] * (n - cut))
+    assert restored.dones[n - 1, 0] == 1 and restored.timeouts[n - 1, 0] == 1
+    restored.sample(8)  # relabels goals within the stored episodes

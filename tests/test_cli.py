@@ -83,9 +83,10 @@ def test_plot_writes_a_png(logs, tmp_path, capsys):
     assert "gsac" in out and "sac" in out and "Saved" in out
 
 
-def test_plot_without_runs_fails_clearly(tmp_path):
-    with pytest.raises(FileNotFoundError, match="no run"):
-        main(["plot", "-f", str(tmp_path)])
+def test_plot_without_runs_fails_clearly(tmp_path, capsys):
+    assert main(["plot", "-f", str(tmp_path)]) == 2  # a FileNotFoundError, told in one line
+    error = capsys.readouterr().err.strip()
+    assert "no run" in error and len(error.splitlines()) == 1
 
 
 def test_help_and_usage_errors(capsys):

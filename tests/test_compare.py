@@ -6,6 +6,7 @@ hundred steps: they check the bookkeeping, not learning.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -68,6 +69,7 @@ def tiny_conf(tmp_path: Path) -> Path:
             ),
         ),
         ("sac:matched", Arm("sac_matched", "sac", {}, matched=True)),
+        ("sac:learning_rate=3e-4@fast", Arm("fast", "sac", {"learning_rate": 3e-4})),  # YAML 1.1 says str
     ],
 )
 def test_arm_specs(spec, expected):
@@ -80,7 +82,11 @@ def test_arm_specs(spec, expected):
         ("ppo", "unknown algorithm 'ppo'"),
         (":gamma=1", "no algorithm"),
         ("sac:gamma", "is not KEY=VALUE"),
-        ("sac:gamma=[0.9", "not YAML"),
+        ("sac:gamma=[0.9", "unbalanced"),
+        ("sac:gamma=0.9)", "unbalanced"),
+        ("sac:policy_kwargs={a: [b}", "unbalanced"),
+        ("sac:gamma=*x", "not YAML"),
+        ("sac:gamma=", "no value"),
         ("gsac:matched", "'matched' is an option of sac only"),
         ("sac:matched,gamma=0.99", "do not give both"),
         ("sac@bad/name", "letters, digits"),
@@ -279,3 +285,25 @@ def test_namespaced_env_ids_are_one_folder(tmp_path: Path):
     )
     EvalHistory([100], [[1.0]], [[100]], [0.5]).save_csv(folder / "evaluations.csv")
     assert [run[:3] for run in iter_runs(tmp_path)] == [("sb3_delayed/UMaze-v0", "sac", 3)]
+
+
+def test_claim_takeover_has_one_winner(tmp_path: Path):
+    root = tmp_path / "run"
+    root.mkdir()
+    dead = {"pid": 999999999, "host": os.uname().nodename}
+    (root / "claim.json").write_text(json.dumps(dead))
+    assert claim_run(root)
+    assert read_json(root / "claim.json")["pid"] == os.getpid()
+    assert sorted(path.name for path in root.iterdir()) == ["claim.json"]  # no private or dead files left
+    (root / "claim.json").write_text("")  # a broken leftover is taken over too
+    assert claim_run(root)
+
+
+def test_a_changed_entry_is_not_resumed_silently(tmp_path: Path, tiny_conf: Path):
+    from sb3_delayed.compare.sweep import compare
+
+    kwargs = dict(conf_dir=tiny_conf, eval_freq=100, eval_episodes=1, random_scores=False, report=False,
+                  progress=False)  # fmt: skip
+    compare(["Pendulum-v1"], ["sac"], [0], [100], tmp_path, **kwargs)
+    with pytest.raises(ValueError, match="another entry"):
+        compare(["Pendulum-v1"], ["sac:batch_size=64@sac"], [0], [200], tmp_path, **kwargs)

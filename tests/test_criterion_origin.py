@@ -149,7 +149,7 @@ def test_actor_weights_follow_the_shifted_criterion():
     masses = discount.level_masses()
     for index, n in enumerate(steps.tolist()):
         weights = discount.shifted(min(n, 9_999)).weights  # later steps: the last row of the table
-        weights = weights * discount.mass() / (weights @ masses)
+        weights = weights * discount.mass() / (np.abs(weights) @ masses)
         expected = float(weights @ values[:, index].double().numpy()) * model._actor_value_scale
         assert float(actual[index]) == pytest.approx(expected, rel=1e-5)
     assert model._actor_levels == [0, 1]
@@ -322,3 +322,14 @@ def test_the_time_indexed_actor_is_the_optimal_non_stationary_policy(delay_weigh
         stationary = np.einsum("d,dsa->sa", discount.weights, levels[n]).argmax(axis=1)
         stationary_differs += int(np.sum(stationary != policy[n]))
     assert stationary_differs > 0  # the stationary actor re-plans: the test can tell the two apart
+
+
+def test_the_models_own_env_is_accepted_and_vec_normalize_refused_before_any_change():
+    model = GSAC("MlpPolicy", "Pendulum-v1", criterion_origin="episode", policy_kwargs=NET)
+    wrapped = model.get_env()
+    again = GSAC("MlpPolicy", wrapped, criterion_origin="episode", policy_kwargs=NET)  # given the wrapped env
+    assert again.observation_space.shape == (3,) and again.policy.observation_space.shape == (4,)
+    assert isinstance(again.get_env(), ElapsedStepVecEnv) and again.get_env().venv is wrapped.venv
+    with pytest.raises(ValueError, match="VecNormalize"):
+        again.set_env(VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")])))
+    assert again.get_env().venv is wrapped.venv  # unchanged

@@ -156,14 +156,24 @@ def test_toward_geometric_bad_arguments(args, match):
 
 
 def test_shifted_weights_rows_are_the_shifted_criteria_at_one_mass():
-    discount = DelayedDiscount([0.99, 0.98, 0.95], [0.2, -0.1, 1.0])
+    discount = DelayedDiscount([0.99, 0.98, 0.95], [0.2, 0.0, 1.0])
     rows = discount.shifted_weights(300)
-    np.testing.assert_array_equal(rows[0], discount.weights)
+    np.testing.assert_allclose(rows[0], discount.weights, rtol=1e-15)
     masses = discount.level_masses()
     for n in (1, 7, 120, 299):
         shifted = discount.shifted(n).weights
         np.testing.assert_allclose(rows[n], shifted * discount.mass() / (shifted @ masses), rtol=1e-10)
         np.testing.assert_allclose(rows[n] @ masses, discount.mass(), rtol=1e-12)
+    # signed weights: the factor stays positive (the sign of shifted(n) is kept) and away from 0, where
+    # sum_d c_d m_d itself crosses 0 (here between n = 100 and 150)
+    signed = DelayedDiscount([0.99, 0.99], [1.0, -0.005])
+    rows = signed.shifted_weights(200)
+    for n in (0, 100, 150, 199):
+        shifted = signed.shifted(n).weights
+        np.testing.assert_allclose(
+            rows[n] / np.abs(rows[n]).max(), shifted / np.abs(shifted).max(), rtol=1e-9
+        )
+        assert np.abs(rows[n]) @ signed.level_masses() == pytest.approx(signed.mass())
     # for equal gammas the default's shifted weights are proportional to (1 + 0.1 n, 0.1)
     default = DelayedDiscount([0.99, 0.99], [1.0, 0.1]).shifted_weights(60)
     np.testing.assert_allclose(default[50] / default[50, 1], [(1 + 0.1 * 50) / 0.1, 1.0], rtol=1e-10)

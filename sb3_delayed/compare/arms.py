@@ -39,6 +39,31 @@ class ArmError(ValueError):
     """An arm spec, override or entry that cannot be used (the message says which and why)."""
 
 
+class _ValueLoader(yaml.SafeLoader):
+    """YAML as in the zoo's files, plus ``1e-3`` / ``3E5`` as floats (YAML 1.1 wants a dot: ``1.0e-3``)."""
+
+
+_ValueLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+
+def parse_value(text: str, what: str) -> Any:
+    """A YAML value of an override (``0.995``, ``[0, 1]``, ``1e-3``, ``'auto'``); ``ArmError`` names ``what``
+    when it is not YAML or its brackets do not close."""
+    if not text.strip():
+        raise ArmError(f"{what}: no value after '='")
+    for opening, closing in ("[]", "{}", "()"):
+        if text.count(opening) != text.count(closing):
+            raise ArmError(f"{what}: unbalanced {opening}{closing} in {text!r}")
+    try:
+        return yaml.load(text, Loader=_ValueLoader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.YAMLError as error:
+        raise ArmError(f"{what}: the value is not YAML: {text!r}") from error
+
+
 @dataclass(frozen=True)
 class Arm:
     """One arm: ``algo`` (an rl-zoo algorithm name) with ``overrides`` on top of its entry.
@@ -100,10 +125,7 @@ def parse_arm(spec: str, known_algos: set[str] | None = None) -> Arm:
         key, equals, value = part.partition("=")
         if not equals or not key.strip() or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key.strip()):
             raise ArmError(f"arm {spec!r}: override {part!r} is not KEY=VALUE")
-        try:
-            overrides[key.strip()] = yaml.safe_load(value)
-        except yaml.YAMLError as error:
-            raise ArmError(f"arm {spec!r}: the value of {key.strip()!r} is not YAML: {value!r}") from error
+        overrides[key.strip()] = parse_value(value, f"arm {spec!r}, {key.strip()}")
     if matched and "gamma" in overrides:
         raise ArmError(f"arm {spec!r}: 'matched' sets gamma itself; do not give both")
     if not name:

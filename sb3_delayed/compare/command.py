@@ -7,9 +7,7 @@ import shlex
 from collections.abc import Sequence
 from typing import Any
 
-import yaml
-
-from sb3_delayed.compare.arms import ArmError
+from sb3_delayed.compare.arms import ArmError, parse_value
 
 COMPARE_EXAMPLE = """examples:
   sb3-delayed compare --envs Pendulum-v1 --arms sac gsac --seeds 0 1 --steps 2000
@@ -29,10 +27,7 @@ def _key_values(pairs: Sequence[str], flag: str) -> dict[str, Any]:
         key, equals, value = pair.partition("=")
         if not equals or not key:
             raise ArmError(f"{flag} expects KEY=VALUE, got {pair!r}")
-        try:
-            values[key] = yaml.safe_load(value)
-        except yaml.YAMLError as error:
-            raise ArmError(f"{flag} {key}: the value is not YAML: {value!r}") from error
+        values[key] = parse_value(value, f"{flag} {key}")
     return values
 
 

@@ -110,7 +110,7 @@ def build_experiment(job: Job, seed: int, trained_agent: str):
         importlib.import_module(package)
     config = run_dir(job.results_dir, job.env_id, job.arm, job.seed) / "hyperparams.yml"
     config.parent.mkdir(parents=True, exist_ok=True)
-    config.write_text(yaml.safe_dump({job.env_id: job.entry}, sort_keys=True))
+    config.write_text(entry_yaml(job.env_id, job.entry))
     zoo_args = argparse.Namespace(
         algo=job.algo, env=job.env_id, seed=seed, n_timesteps=job.n_timesteps, benchmark=job.name
     )
@@ -130,6 +130,12 @@ def build_experiment(job: Job, seed: int, trained_agent: str):
     )
 
 
+def entry_yaml(env_id: str, entry: dict[str, Any]) -> str:
+    """The rl-zoo file of one entry (rl-zoo reads it with PyYAML's full loader, so python-tagged values as
+    rl-zoo's own files hold them are written as such)."""
+    return yaml.dump({env_id: entry}, sort_keys=True)
+
+
 # ----------------------------------------------------------------------------------------------
 # Claims
 # ----------------------------------------------------------------------------------------------
@@ -146,26 +152,37 @@ def _claim_is_alive(claim: dict[str, Any], path: Path) -> bool:
 
 
 def claim_run(root: Path) -> bool:
-    """Take the run's claim (``root/claim.json``); False when a live process holds it."""
+    """Take the run's claim (``root/claim.json``); False when a live process holds it.
+
+    The claim appears with its content in one step (written to a private file, then hard-linked to its
+    name, which fails if the name exists), and a dead holder's claim is moved away by one rename before it
+    is replaced, so two takers cannot both win."""
     root.mkdir(parents=True, exist_ok=True)
     path = root / "claim.json"
     mine = {"pid": os.getpid(), "host": socket.gethostname(), "since": time.time()}
-    for _ in range(2):
-        try:
-            handle = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
+    private = root / f".claim.{mine['host']}.{os.getpid()}"
+    private.write_text(json.dumps(mine))
+    try:
+        for _ in range(3):
+            try:
+                os.link(private, path)
+                return True
+            except FileExistsError:
+                pass
             claim = read_json(path)
             if claim is not None and claim.get("pid") == os.getpid() and claim.get("host") == mine["host"]:
                 return True
             if claim is not None and _claim_is_alive(claim, path):
-                return False
-            with contextlib.suppress(FileNotFoundError):
-                path.unlink()  # a dead holder's (or a half-written) claim
-            continue
-        with os.fdopen(handle, "w") as file:
-            json.dump(mine, file)
-        return True
-    return False
+                return False  # (a claim appears whole: an unreadable one is a broken leftover)
+            try:  # dead: move it away (one of several takers wins the rename), then try again
+                os.rename(path, root / f".dead-claim.{mine['host']}.{os.getpid()}")
+            except FileNotFoundError:
+                pass
+        return False
+    finally:
+        private.unlink(missing_ok=True)
+        for dead in root.glob(f".dead-claim.{mine['host']}.{os.getpid()}"):
+            dead.unlink(missing_ok=True)
 
 
 def refresh_claim(root: Path) -> None:
@@ -335,6 +352,11 @@ def _run_claimed_job(job: Job) -> dict[str, Any]:
         }
     if info and info.get("eval_freq", job.eval_freq) != job.eval_freq:
         raise ValueError(f"{job.name} was run with eval_freq={info['eval_freq']}, not {job.eval_freq}")
+    if info.get("entry") is not None and info["entry"] != json.loads(json.dumps(job.entry, default=str)):
+        raise ValueError(
+            f"{job.name} was trained with another entry than the one now given (its run.json has "
+            f"the old one): name the changed arm differently (@NAME) or use another results folder"
+        )
 
     import torch as th
 
@@ -365,6 +387,9 @@ def _run_claimed_job(job: Job) -> dict[str, Any]:
 
     experiment = build_experiment(job, seed, trained_agent)
     model, saved_hyperparams = experiment.setup_experiment()
+    n_envs = model.get_env().num_envs
+    if job.eval_freq % n_envs:  # evaluations (and so checkpoints) come every eval_freq // n_envs calls
+        raise ValueError(f"{job.name}: eval_freq ({job.eval_freq}) must be a multiple of n_envs ({n_envs})")
     if checkpoint is not None and getattr(model, "replay_buffer", None) is not None:
         load_replay_buffer(model.replay_buffer, checkpoint[0] / "replay_buffer.npz")
     start_timesteps = int(model.num_timesteps)
@@ -389,6 +414,7 @@ def _run_claimed_job(job: Job) -> dict[str, Any]:
         "resumes": resumes,
         "status": "running",
         "config": "hyperparams.yml",
+        "entry": json.loads(json.dumps(job.entry, default=str)),
         "hyperparams": {k: v for k, v in saved_hyperparams.items()},
     }
     atomic_write_json(info_path, info)

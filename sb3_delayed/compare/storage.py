@@ -15,6 +15,7 @@ import io
 import json
 import os
 import tempfile
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -216,14 +217,25 @@ def iter_runs(results_dir: str | os.PathLike):
 # Replay buffer checkpoints: only the filled part of each array is written
 # ----------------------------------------------------------------------------------------------
 def _buffer_arrays(buffer: Any) -> dict[str, np.ndarray]:
-    """Arrays of a buffer indexed by position (first axis of length ``buffer_size``), flattened names."""
+    """Numeric arrays of a buffer indexed by position (first axis of length ``buffer_size``), flattened
+    names. Object arrays (HER's ``infos``, dicts of each step) are not kept: a resumed buffer has empty
+    ones, which the goal environments' ``compute_reward`` does not read."""
     arrays: dict[str, np.ndarray] = {}
+
+    def keep(value: Any) -> bool:
+        return (
+            isinstance(value, np.ndarray)
+            and value.dtype != object
+            and value.ndim >= 1
+            and value.shape[0] == buffer.buffer_size
+        )
+
     for name, value in vars(buffer).items():
-        if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == buffer.buffer_size:
+        if keep(value):
             arrays[name] = value
         elif isinstance(value, dict):
             for key, sub in value.items():
-                if isinstance(sub, np.ndarray) and sub.ndim >= 1 and sub.shape[0] == buffer.buffer_size:
+                if keep(sub):
                     arrays[f"{name}/{key}"] = sub
     return arrays
 
@@ -238,6 +250,8 @@ def save_replay_buffer(buffer: Any, path: str | os.PathLike) -> None:
     """
     n_filled = buffer.buffer_size if buffer.full else buffer.pos
     payload = {f"array:{name}": array[:n_filled] for name, array in _buffer_arrays(buffer).items()}
+    if hasattr(buffer, "_current_ep_start"):  # HER: where each env's unfinished episode starts
+        payload["current_ep_start"] = np.asarray(buffer._current_ep_start)
     payload["pos"] = np.array(buffer.pos)
     payload["full"] = np.array(buffer.full)
     payload["buffer_size"] = np.array(buffer.buffer_size)
@@ -277,6 +291,8 @@ def load_replay_buffer(buffer: Any, path: str | os.PathLike, end_episode: bool =
             targets[name][: len(rows)] = rows
         buffer.pos = int(data["pos"])
         buffer.full = bool(data["full"])
+        if "current_ep_start" in data.files and hasattr(buffer, "_current_ep_start"):
+            buffer._current_ep_start[:] = data["current_ep_start"]
     if end_episode:
         end_last_episode(buffer)
 
@@ -284,6 +300,11 @@ def load_replay_buffer(buffer: Any, path: str | os.PathLike, end_episode: bool =
 def end_last_episode(buffer: Any) -> None:
     """Mark the newest stored transition of each env as a time-limit truncation (``dones = timeouts = 1``):
     training goes on from a fresh reset, so no (n-step) target may run from the cut episode into the next."""
+    if hasattr(buffer, "truncate_last_trajectory"):  # HER: also closes the episodes' lengths
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "the last trajectory will be truncated": meant
+            buffer.truncate_last_trajectory()
+        return
     if buffer.full or buffer.pos > 0:
         last = (buffer.pos - 1) % buffer.buffer_size
         for flag in ("dones", "timeouts"):

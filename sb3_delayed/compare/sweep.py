@@ -391,6 +391,7 @@ def compare(
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ArmError(f"workers must be an integer >= 1, got {workers!r}")
     _check_envs(envs, env_kwargs)
+    _check_packages(report, ray_address)
     parsed = parse_arms(list(arms), set(rl_zoo3.train.ALGOS))
     files = config_files({arm.algo for arm in parsed}, conf_dir, conf_files)
     entries, notes = {}, []
@@ -442,6 +443,20 @@ def compare(
         budgets = sorted(set(int(step) for step in steps))
         make_report(results_dir, budgets, arms=names, envs=list(envs), baseline=chosen, command=command)
     return results
+
+
+def _check_packages(report: bool, ray_address: str | None) -> None:
+    """The optional packages the call needs, before anything is trained (an ImportError naming the extra)."""
+    import importlib.util
+
+    needed = {
+        "rliable": ("plots", report),
+        "matplotlib": ("plots", report),
+        "ray": ("ray", bool(ray_address)),
+    }
+    for package, (extra, wanted) in needed.items():
+        if wanted and importlib.util.find_spec(package) is None:
+            raise ImportError(f"{package} is needed here: pip install 'sb3-delayed[{extra}]'")
 
 
 def _check_envs(envs: Sequence[str], env_kwargs: dict[str, Any] | None) -> None:

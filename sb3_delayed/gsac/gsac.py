@@ -216,6 +216,9 @@ class GSAC(SAC):
         # criterion_origin="episode": the policy, critics and buffer see the elapsed step (the user's
         # observation_space is kept as the model's, so that save/load/set_env check the user's env)
         self._time_indexed = self.criterion_origin == "episode" and not self.discount.is_time_consistent()
+        if self._time_indexed and isinstance(self.env, ElapsedStepVecEnv):  # given the model's own env
+            self.env = self.env.venv
+            self.observation_space = self.env.observation_space
         user_space = self.observation_space
         if self._time_indexed:
             check_time_indexed_space(user_space)
@@ -247,7 +250,7 @@ class GSAC(SAC):
         self._delay_weights = as_tensor(self.delay_weights)
         self._gains = as_tensor(self.discount.absorbing_gains())  # (1 - gamma_0) m_d - 1
         self._actor_value_scale = actor_value_scale(self.discount, self.entropy_scale)  # "mass": 1 / M
-        # the actor's weights after n steps (row n; "episode" only): shifted(n) rescaled to the mass of w
+        # the actor's weights after n steps (row n; "episode" only): shifted(n) at the mass of w
         shifted = self.discount.shifted_weights(TIME_INDEX_HORIZON) if self._time_indexed else None
         self._shifted_weights = None if shifted is None else as_tensor(shifted)
         used = (
@@ -273,7 +276,7 @@ class GSAC(SAC):
             return self._delay_weights[levels] @ level_values * self._actor_value_scale
         if observations is None:
             raise ValueError("criterion_origin='episode': the actor's weights need the observations (n)")
-        # c(n): the weights of shifted(n), rescaled to the mass of w (row 0 = w), (B, len(levels))
+        # c(n): the weights of shifted(n) at the mass of w (DelayedDiscount.shifted_weights), (B, levels)
         steps = elapsed_steps(observations, self._step_scale).clamp(0, self._shifted_weights.shape[0] - 1)
         weights = self._shifted_weights[steps][:, levels]
         return (weights * level_values.T).sum(dim=1) * self._actor_value_scale
@@ -527,6 +530,8 @@ class GSAC(SAC):
         """SB3's ``set_env``; under ``criterion_origin="episode"`` the env gets the elapsed-step feature."""
         if isinstance(env, ElapsedStepVecEnv):
             env = env.venv  # the user's env is checked against the model's (the user's) space
+        if getattr(self, "_time_indexed", False) and unwrap_vec_normalize(env) is not None:
+            self._time_indexed_env(env)  # refuses VecNormalize before anything is replaced
         super().set_env(env, force_reset)
         if getattr(self, "_time_indexed", False):
             self.env = self._time_indexed_env(self.env)
