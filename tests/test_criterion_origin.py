@@ -229,16 +229,23 @@ def test_save_load_starts_fresh_episodes(tmp_path):
 def test_a_rising_criterion_warns_once_on_a_paid_termination(kwargs, warns, recwarn):
     model = GSAC("MlpPolicy", PaidOnceEnv(length=3), learning_starts=4, policy_kwargs=NET, **kwargs)
     model.learn(12)
-    messages = [str(w.message) for w in recwarn if "looks better the later it comes" in str(w.message)]
+    messages = [str(w.message) for w in recwarn if "ended by termination" in str(w.message)]
     assert len(messages) == (1 if warns else 0)
     if warns:
         assert "criterion_origin='episode'" in messages[0] and "step 88" in messages[0]
+        assert "may postpone it" in messages[0]
 
 
 def test_no_warning_without_a_paid_termination(recwarn):
     for env in (PaidOnceEnv(length=3, reward=0.0), PaidOnceEnv(length=50, time_limit=3)):
         GSAC("MlpPolicy", env, learning_starts=4, policy_kwargs=NET).learn(12)
-    assert not [w for w in recwarn if "looks better the later it comes" in str(w.message)]
+    assert not [w for w in recwarn if "ended by termination" in str(w.message)]
+
+
+def test_a_paid_penalty_is_named_as_such(recwarn):
+    GSAC("MlpPolicy", PaidOnceEnv(length=3, reward=-1.0), learning_starts=4, policy_kwargs=NET).learn(12)
+    messages = [str(w.message) for w in recwarn if "ended by termination" in str(w.message)]
+    assert len(messages) == 1 and "may hurry into it" in messages[0]
 
 
 # ----------------------------------------------------------------------------------------------

@@ -23,6 +23,9 @@ from sb3_delayed.gsac.precision import cpu_supports_bf16, denormals_flushed, flu
 from sb3_delayed.gsac.update_ops import ForeachPolyak, TensorReplaySampler, squashed_gaussian
 
 NET = {"net_arch": [32, 32]}
+# the oracle tests plant terminations in Pendulum's buffer, paid with its negative rewards: GSAC's warning
+# about paid terminations under a rising criterion is right there, and not what these tests look at
+pytestmark = pytest.mark.filterwarnings("ignore:GSAC. an episode ended by termination")
 LOG_KEYS = ("train/critic_loss", "train/actor_loss", "train/ent_coef")
 
 

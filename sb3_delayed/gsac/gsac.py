@@ -504,12 +504,19 @@ class GSAC(SAC):
         if rewards.size:
             eta = self.discount.eta(TIME_INDEX_HORIZON)
             peak = int(np.argmax(eta >= eta.max() * (1.0 - 1e-12)))  # the first of tied maxima
-            warnings.warn(
-                f"GSAC: an episode ended by termination with reward {float(rewards[0]):.4g}, and the "
-                f"criterion rises until step {peak} ({eta[peak] / eta[0]:.3g} times its weight at step 0): "
+            reward = float(rewards[0])
+            effect = (
                 "a reward paid once at the end looks better the later it comes, so a stationary GSAC may "
-                "postpone it. For such tasks use criterion_origin='episode' (the time-consistent criterion) "
-                "or terminal_targets='absorbing' (docs: 'Which criterion for which task').",
+                "postpone it"
+                if reward > 0
+                else "a penalty paid once at the end weighs more the later it comes, so a stationary GSAC "
+                "may hurry into it"
+            )
+            warnings.warn(
+                f"GSAC: an episode ended by termination with reward {reward:.4g}, and the criterion rises "
+                f"until step {peak} ({eta[peak] / eta[0]:.3g} times its weight at step 0): {effect}. For "
+                "such tasks use criterion_origin='episode' (the time-consistent criterion) or "
+                "terminal_targets='absorbing' (docs: 'Which criterion for which task').",
                 UserWarning,
                 stacklevel=2,
             )
