@@ -307,3 +307,12 @@ def test_a_changed_entry_is_not_resumed_silently(tmp_path: Path, tiny_conf: Path
     compare(["Pendulum-v1"], ["sac"], [0], [100], tmp_path, **kwargs)
     with pytest.raises(ValueError, match="another entry"):
         compare(["Pendulum-v1"], ["sac:batch_size=64@sac"], [0], [200], tmp_path, **kwargs)
+
+
+def test_the_default_evaluation_frequency_fits_the_budgets():
+    from sb3_delayed.compare.sweep import default_eval_freq
+
+    assert default_eval_freq([2000]) == 200  # the README's example
+    assert default_eval_freq([50_000, 100_000]) == 5000 and default_eval_freq([1_000_000]) == 5000
+    assert default_eval_freq([1000, 1500]) == 100  # divides both, at most a tenth of the smallest
+    assert default_eval_freq([7]) == 1

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import shlex
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from sb3_delayed.compare.arms import ArmError, parse_value
@@ -53,7 +54,12 @@ def compare_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--gym-packages", nargs="*", default=[], help="modules to import (they register envs)"
     )
-    parser.add_argument("--eval-freq", type=int, default=5000)
+    parser.add_argument(
+        "--eval-freq",
+        type=int,
+        default=None,
+        help="default: 5000, or a tenth of a small budget dividing every budget",
+    )
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--checkpoint-freq", type=int, default=None, help="a multiple of --eval-freq")
     parser.add_argument("--workers", type=int, default=1, help="local processes, one run each")
@@ -101,6 +107,9 @@ def compare_main(argv: Sequence[str]) -> None:
         command="sb3-delayed compare " + shlex.join(argv),
         progress=not args.no_progress,
     )
+    summary = Path(args.results_dir) / "summary.md"
+    if not args.no_report and summary.is_file():
+        print(summary.read_text(), end="")
 
 
 def add_report_arguments(parser: argparse.ArgumentParser) -> None:

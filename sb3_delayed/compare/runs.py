@@ -92,7 +92,8 @@ class Job:
             )
         if self.n_timesteps % self.eval_freq != 0:
             raise ValueError(
-                f"the budget ({self.n_timesteps}) must be a multiple of eval_freq ({self.eval_freq})"
+                f"the budget ({self.n_timesteps}) must be a multiple of eval_freq ({self.eval_freq}, "
+                "--eval-freq)"
             )
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import math
 import sys
 import threading
 from collections.abc import Sequence
@@ -115,6 +116,15 @@ def arm_entries(
                 f"of {gsac_arms[0].name}'s criterion"
             )
     return entries, notes
+
+
+def default_eval_freq(steps: Sequence[int]) -> int:
+    """The largest divisor of every budget that is at most 5,000 and at most a tenth of the smallest budget
+    (every budget is then reached at an evaluation, with at least ten evaluations before the first)."""
+    budgets = [int(step) for step in steps]
+    common = math.gcd(*budgets)
+    cap = max(1, min(5_000, min(budgets) // 10))
+    return max(divisor for divisor in range(1, min(common, cap) + 1) if common % divisor == 0)
 
 
 def make_jobs(
@@ -338,7 +348,7 @@ def compare(
     env_kwargs: dict[str, Any] | None = None,
     overrides: dict[str, Any] | None = None,
     gym_packages: Sequence[str] = (),
-    eval_freq: int = 5_000,
+    eval_freq: int | None = None,
     eval_episodes: int = 10,
     checkpoint_freq: int | None = None,
     workers: int = 1,
@@ -366,7 +376,8 @@ def compare(
     :param conf_files: ``{algo: path}`` files replacing those of ``conf_dir``
     :param env_kwargs: keyword arguments of every env (merged into the entries' ``env_kwargs``)
     :param overrides: hyperparameters set for every arm (under each arm's own overrides)
-    :param eval_freq: steps between evaluations (``eval_episodes`` deterministic episodes each)
+    :param eval_freq: steps between evaluations (``eval_episodes`` deterministic episodes each); default
+        :func:`default_eval_freq` of the budgets (5,000 for budgets of 50k and 100k, 200 for 2,000)
     :param checkpoint_freq: steps between checkpoints, a multiple of ``eval_freq`` (default: ``eval_freq``)
     :param workers: local processes (one run each)
     :param ray_address: run on Ray instead (``"auto"``, an address, or ``"local"``)
@@ -413,6 +424,7 @@ def compare(
     atomic_write_text(results_dir / "arms.txt", "".join(f"{line}\n" for line in notes))
     if random_scores:
         ensure_random_scores(results_dir, envs, env_kwargs=env_kwargs)
+    eval_freq = eval_freq or default_eval_freq(steps)
     options = dict(
         eval_freq=eval_freq,
         eval_episodes=eval_episodes,
