@@ -377,7 +377,7 @@ def compare(
     :param env_kwargs: keyword arguments of every env (merged into the entries' ``env_kwargs``)
     :param overrides: hyperparameters set for every arm (under each arm's own overrides)
     :param eval_freq: steps between evaluations (``eval_episodes`` deterministic episodes each); default
-        :func:`default_eval_freq` of the budgets (5,000 for budgets of 50k and 100k, 200 for 2,000)
+        ``default_eval_freq`` of the budgets (5,000 for budgets of 50k and 100k, 200 for 2,000)
     :param checkpoint_freq: steps between checkpoints, a multiple of ``eval_freq`` (default: ``eval_freq``)
     :param workers: local processes (one run each)
     :param ray_address: run on Ray instead (``"auto"``, an address, or ``"local"``)
