@@ -514,9 +514,10 @@ class GSAC(SAC):
             )
             warnings.warn(
                 f"GSAC: an episode ended by termination with reward {reward:.4g}, and the criterion rises "
-                f"until step {peak} ({eta[peak] / eta[0]:.3g} times its weight at step 0): {effect}. For "
-                "such tasks use criterion_origin='episode' (the time-consistent criterion) or "
-                "terminal_targets='absorbing' (docs: 'Which criterion for which task').",
+                f"until step {peak} ({eta[peak] / eta[0]:.3g} times its weight at step 0): {effect}. No "
+                "GSAC option is measured to fix this yet (criterion_origin='episode' and "
+                "terminal_targets='absorbing' did not on the terminating mazes); SAC may serve such a task "
+                "better (docs: 'Which criterion for which task').",
                 UserWarning,
                 stacklevel=2,
             )
