@@ -94,9 +94,9 @@ class GSAC(SAC):
         new origin, a stationary policy) or ``"episode"``: the criterion is counted from the episode start,
         GSAC adds each environment's elapsed step ``n`` to the observations (``ElapsedStepVecEnv``) and
         the actor maximises the shifted criterion ``DelayedDiscount.shifted(n)`` (time-consistent: the
-        agent keeps the plan it made, so it does not postpone a reward paid once). No effect where the
-        criterion is geometric (``delay=0``). ``predict`` on the user's observations then takes the elapsed
-        steps as ``state`` (``evaluate_policy`` passes it on).
+        agent keeps the plan it made; exact on a tabular chain, not yet shown to learn: docs/gsac.md).
+        No effect where the criterion is geometric (``delay=0``). ``predict`` on the user's observations
+        then takes the elapsed steps as ``state`` (``evaluate_policy`` passes it on).
     :param fast_update: Deprecated, no effect: GSAC has one update (the former fast step).
 
     Why the defaults are what they are, with the measurements: ``docs/gsac.md``.
