@@ -36,7 +36,6 @@ from sb3_delayed.compare.storage import (
     EvalHistory,
     atomic_write_json,
     atomic_write_text,
-    read_json,
     run_dir,
 )
 
@@ -401,7 +400,7 @@ def compare(
         raise ArmError("compare needs at least one env, arm, seed and budget")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ArmError(f"workers must be an integer >= 1, got {workers!r}")
-    _check_envs(envs, env_kwargs)
+    _check_envs(envs)
     _check_packages(report, ray_address)
     parsed = parse_arms(list(arms), set(rl_zoo3.train.ALGOS))
     files = config_files({arm.algo for arm in parsed}, conf_dir, conf_files)
@@ -471,7 +470,7 @@ def _check_packages(report: bool, ray_address: str | None) -> None:
             raise ImportError(f"{package} is needed here: pip install 'sb3-delayed[{extra}]'")
 
 
-def _check_envs(envs: Sequence[str], env_kwargs: dict[str, Any] | None) -> None:
+def _check_envs(envs: Sequence[str]) -> None:
     """Every env id must be registered (a one-line error naming the close ones otherwise)."""
     import difflib
 
@@ -482,16 +481,3 @@ def _check_envs(envs: Sequence[str], env_kwargs: dict[str, Any] | None) -> None:
             close = difflib.get_close_matches(env_id, list(gym.registry), n=3)
             hint = f"; did you mean {', '.join(close)}?" if close else " (register it with --gym-packages)"
             raise ArmError(f"unknown environment {env_id!r}{hint}")
-
-
-def read_results(results_dir: str | Path) -> list[dict[str, Any]]:
-    """The ``run.json`` of every run of a results folder."""
-    return [
-        info
-        for path in sorted(Path(results_dir).glob("runs/*/*/seed_*/run.json"))
-        if (info := read_json(path))
-    ]
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit("use: sb3-delayed compare --help")
