@@ -90,6 +90,18 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
         "gsac",
         {"entropy_scale": "mass", "delay_weights": [1.0, 0.1], "criterion_origin": "episode"},
     ),
+    # the time-consistent criterion on the finite horizon it is counted over: the time limit ends it (SB3's
+    # replay buffer then stores time-limit truncations as terminations), so no target bootstraps from an
+    # elapsed step the critics never trained on
+    "gsac_episode_tl": (
+        "gsac",
+        {
+            "entropy_scale": "mass",
+            "delay_weights": [1.0, 0.1],
+            "criterion_origin": "episode",
+            "replay_buffer_kwargs": {"handle_timeout_termination": False},
+        },
+    ),
     # the stationary candidate: a termination enters an absorbing state paying (1 - gamma_0) r per step
     "gsac_absorbing": (
         "gsac",
@@ -111,6 +123,7 @@ ALGO_NAMES = {
     "gsac_w01": "GSAC (D=1, mass, Phi_0 + 0.1 Phi_1)",
     "gsac_episode": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start)",
     "gsac_absorbing": "GSAC (Phi_0 + 0.1 Phi_1, absorbing terminal targets)",
+    "gsac_episode_tl": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start, time limit ends it)",
 }
 DELAY_KEYS = GSAC_ONLY_KEYS  # the keys by which a GSAC entry may differ from the SAC one
 SAC_GAMMA = 0.99
