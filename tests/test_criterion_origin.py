@@ -67,12 +67,31 @@ def test_elapsed_steps_are_counted_per_env_and_reset_at_episode_ends():
     np.testing.assert_array_equal(env.reset()[:, -1], [0.0, 0.0])
 
 
+@pytest.mark.parametrize("truncated_elapsed_step, final", [("next", 4.0), ("last", 3.0)])
+def test_a_time_limit_truncation_carries_the_chosen_final_step(truncated_elapsed_step, final):
+    # env 0 ends by its time limit at n = 4, env 1 by termination at n = 3: only the truncation moves
+    venv = DummyVecEnv([lambda: PaidOnceEnv(length=9, time_limit=4), lambda: PaidOnceEnv(length=3)])
+    env = ElapsedStepVecEnv(venv, step_scale=0.5, truncated_elapsed_step=truncated_elapsed_step)
+    env.reset()
+    terminal = {}
+    for _ in range(4):
+        _, _, dones, infos = env.step(np.zeros((2, 1), np.float32))
+        for i in np.flatnonzero(dones):
+            terminal.setdefault(int(i), infos[i]["terminal_observation"][-1] / 0.5)
+    assert terminal == {0: final, 1: 3.0}
+    np.testing.assert_array_equal(env.steps, [0, 1])  # the counters restart either way
+    with pytest.raises(ValueError, match="truncated_elapsed_step must be one of"):
+        ElapsedStepVecEnv(venv, step_scale=0.5, truncated_elapsed_step="same")
+
+
 def test_dict_observations_get_a_key():
     venv = DummyVecEnv([lambda: BitFlippingEnv(n_bits=3, continuous=True, max_steps=2)])
     env = ElapsedStepVecEnv(venv, step_scale=0.25)
     assert ELAPSED_STEP_KEY in env.observation_space.spaces
+    env.seed(0)  # a start that is not the goal (unseeded, 1 start in 8 ends the episode at once)
     env.reset()
     observation, _, dones, infos = env.step(np.zeros((1, 3), np.float32))
+    assert not dones[0]
     assert observation[ELAPSED_STEP_KEY].shape == (1, 1) and observation[ELAPSED_STEP_KEY][0, 0] == 0.25
     assert elapsed_steps({ELAPSED_STEP_KEY: th.as_tensor(observation[ELAPSED_STEP_KEY])}, 0.25).tolist() == [
         1
@@ -106,6 +125,8 @@ def test_unsupported_observation_spaces(space):
 def test_bad_values_and_vec_normalize():
     with pytest.raises(ValueError, match="criterion_origin must be one of"):
         GSAC("MlpPolicy", "Pendulum-v1", criterion_origin="start")
+    with pytest.raises(ValueError, match="truncated_elapsed_step must be one of"):
+        GSAC("MlpPolicy", "Pendulum-v1", criterion_origin="episode", truncated_elapsed_step=True)
     env = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]))
     with pytest.raises(ValueError, match="VecNormalize"):
         GSAC("MlpPolicy", env, criterion_origin="episode")
@@ -128,6 +149,18 @@ def test_the_buffer_stores_the_elapsed_steps_and_the_final_one():
     buffer, scale = model.replay_buffer, model._step_scale
     np.testing.assert_allclose(buffer.observations[:12, 0, -1] / scale, [0, 1, 2, 3] * 3, atol=1e-4)
     np.testing.assert_allclose(buffer.next_observations[:12, 0, -1] / scale, [1, 2, 3, 4] * 3, atol=1e-4)
+
+
+def test_the_model_stores_a_truncation_at_its_last_step_and_keeps_the_option_on_load(tmp_path):
+    kwargs = dict(criterion_origin="episode", learning_starts=1000, policy_kwargs=NET)
+    model = GSAC("MlpPolicy", PaidOnceEnv(length=9, time_limit=3), truncated_elapsed_step="last", **kwargs)
+    model.learn(6)
+    buffer, scale = model.replay_buffer, model._step_scale
+    np.testing.assert_allclose(buffer.next_observations[:6, 0, -1] / scale, [1, 2, 2] * 2, atol=1e-4)
+    assert buffer.timeouts[:6, 0].tolist() == [0, 0, 1] * 2  # still bootstrapped: SB3's timeout handling
+    model.save(tmp_path / "model")
+    loaded = GSAC.load(tmp_path / "model", env=PaidOnceEnv(length=9, time_limit=3))
+    assert loaded.get_env().truncated_elapsed_step == "last"
 
 
 def test_geometric_criteria_ignore_the_option():

@@ -118,7 +118,11 @@ def test_gsac_trains_where_sac_trains(name, delay):
 
 
 #: every option whose effect vanishes at delay 0 (a geometric criterion): GSAC must still be SAC with it on
-DELAY_ZERO_OPTIONS = {"criterion_origin": "episode", "terminal_targets": "absorbing"}
+DELAY_ZERO_OPTIONS = {
+    "criterion_origin": "episode",
+    "terminal_targets": "absorbing",
+    "truncated_elapsed_step": "last",
+}
 
 
 @pytest.mark.parametrize("options", [{}, DELAY_ZERO_OPTIONS], ids=["defaults", "new-options"])

@@ -18,7 +18,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from sb3_delayed.gsac.options import UnsupportedSpaceError
+from sb3_delayed.gsac.options import TRUNCATED_ELAPSED_STEPS, UnsupportedSpaceError, check_choice
 
 #: The key of the feature in dict observations.
 ELAPSED_STEP_KEY = "elapsed_step"
@@ -76,17 +76,23 @@ class ElapsedStepVecEnv(VecEnvWrapper):
     """Adds each environment's elapsed step ``n * step_scale`` to its observations (the module's doc).
 
     ``n`` is 0 at the first observation of an episode and counts the steps taken since; the terminal
-    observation of an ending episode (``infos[i]["terminal_observation"]``) carries its final ``n``.
+    observation of an ending episode (``infos[i]["terminal_observation"]``) carries its final ``n``, or,
+    with ``truncated_elapsed_step="last"`` and an episode cut by its time limit
+    (``infos[i]["TimeLimit.truncated"]``), ``n - 1``: the count of its last step.
 
     :param venv: the environments
     :param step_scale: the feature's unit: ``n * step_scale`` is observed (e.g. ``1 / mean delay``)
+    :param truncated_elapsed_step: ``"next"`` (default) or ``"last"``, as above
     """
 
-    def __init__(self, venv: VecEnv, step_scale: float) -> None:
+    def __init__(self, venv: VecEnv, step_scale: float, truncated_elapsed_step: str = "next") -> None:
         if not step_scale > 0.0:
             raise ValueError(f"step_scale must be positive, got {step_scale}")
         super().__init__(venv, observation_space=time_indexed_space(venv.observation_space))
         self.step_scale = float(step_scale)
+        self.truncated_elapsed_step = check_choice(
+            truncated_elapsed_step, "truncated_elapsed_step", TRUNCATED_ELAPSED_STEPS
+        )
         self.steps = np.zeros(self.num_envs, dtype=np.int64)
 
     def reset(self) -> Any:
@@ -105,7 +111,9 @@ class ElapsedStepVecEnv(VecEnvWrapper):
                     if isinstance(terminal, dict)
                     else terminal[None]
                 )
-                timed = add_elapsed_steps(batch, self.steps[index : index + 1], self.step_scale)
+                cut = infos[index].get("TimeLimit.truncated", False)  # by the time limit
+                final_step = self.steps[index : index + 1] - int(cut and self.truncated_elapsed_step == "last")
+                timed = add_elapsed_steps(batch, final_step, self.step_scale)
                 infos[index]["terminal_observation"] = (
                     {key: value[0] for key, value in timed.items()} if isinstance(timed, dict) else timed[0]
                 )

@@ -36,6 +36,7 @@ from sb3_delayed.gsac.options import (
     ENTROPY_SCALES,
     TERMINAL_TARGETS,
     TIME_INDEX_HORIZON,
+    TRUNCATED_ELAPSED_STEPS,
     UnsupportedSpaceError,
     actor_value_scale,
     check_bool,
@@ -97,6 +98,10 @@ class GSAC(SAC):
         agent keeps the plan it made; exact on a tabular chain, not yet shown to learn: docs/gsac.md).
         No effect where the criterion is geometric (``delay=0``). ``predict`` on the user's observations
         then takes the elapsed steps as ``state`` (``evaluate_policy`` passes it on).
+    :param truncated_elapsed_step: Under ``criterion_origin="episode"``, the elapsed step that the final
+        observation of an episode cut by its time limit carries, from which that truncation bootstraps:
+        ``"next"`` (its count ``n + 1``) or ``"last"`` (``n``, the last step's: at a fixed time limit no
+        transition ever starts at ``n + 1``, so the critics are never trained there; docs/gsac.md).
     :param fast_update: Deprecated, no effect: GSAC has one update (the former fast step).
 
     Why the defaults are what they are, with the measurements: ``docs/gsac.md``.
@@ -141,6 +146,7 @@ class GSAC(SAC):
         n_steps: int = 1,
         terminal_targets: str = "cut",
         criterion_origin: str = "state",
+        truncated_elapsed_step: str = "next",
         ent_coef: str | float = "auto",
         target_update_interval: int = 1,
         target_entropy: str | float = "auto",
@@ -165,6 +171,9 @@ class GSAC(SAC):
         self.entropy_scale = check_choice(entropy_scale, "entropy_scale", ENTROPY_SCALES)
         self.terminal_targets = check_choice(terminal_targets, "terminal_targets", TERMINAL_TARGETS)
         self.criterion_origin = check_choice(criterion_origin, "criterion_origin", CRITERION_ORIGINS)
+        self.truncated_elapsed_step = check_choice(
+            truncated_elapsed_step, "truncated_elapsed_step", TRUNCATED_ELAPSED_STEPS
+        )
         self.compile_update = check_bool(compile_update, "compile_update")
         self.flush_denormals = check_bool(flush_denormals, "flush_denormals")
         if fast_update is not None:
@@ -532,7 +541,8 @@ class GSAC(SAC):
                 "criterion_origin='episode' does not support VecNormalize (its stored original observations "
                 "have no elapsed step); normalise inside the environment instead"
             )
-        return ElapsedStepVecEnv(env, self._step_scale)
+        # (models saved before the option existed counted truncations as "next")
+        return ElapsedStepVecEnv(env, self._step_scale, getattr(self, "truncated_elapsed_step", "next"))
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         """SB3's ``set_env``; under ``criterion_origin="episode"`` the env gets the elapsed-step feature."""

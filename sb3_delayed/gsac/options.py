@@ -77,6 +77,11 @@ TERMINAL_TARGETS = ("cut", "absorbing")
 #: (time-consistent: the elapsed step is observed and the actor maximises the shifted criterion).
 CRITERION_ORIGINS = ("state", "episode")
 
+#: The elapsed step that a time-limit-truncated episode's final observation carries (``"episode"`` only):
+#: ``"next"``, its count ``n + 1``, or ``"last"``, the count ``n`` of its last step, so that the truncation's
+#: bootstrap reads the critics at an elapsed step they train on (``n + 1`` at a fixed time limit never is).
+TRUNCATED_ELAPSED_STEPS = ("next", "last")
+
 #: Elapsed steps with their own actor weights under ``criterion_origin="episode"``; later steps use the
 #: last row (for the default ``Phi_0 + 0.1 Phi_1`` 1% of the criterion's mass is then left on level 1).
 TIME_INDEX_HORIZON = 10_000
