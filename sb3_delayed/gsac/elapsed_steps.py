@@ -112,7 +112,8 @@ class ElapsedStepVecEnv(VecEnvWrapper):
                     else terminal[None]
                 )
                 cut = infos[index].get("TimeLimit.truncated", False)  # by the time limit
-                final_step = self.steps[index : index + 1] - int(cut and self.truncated_elapsed_step == "last")
+                held_back = int(cut and self.truncated_elapsed_step == "last")
+                final_step = self.steps[index : index + 1] - held_back
                 timed = add_elapsed_steps(batch, final_step, self.step_scale)
                 infos[index]["terminal_observation"] = (
                     {key: value[0] for key, value in timed.items()} if isinstance(timed, dict) else timed[0]
