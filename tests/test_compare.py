@@ -316,3 +316,31 @@ def test_the_default_evaluation_frequency_fits_the_budgets():
     assert default_eval_freq([50_000, 100_000]) == 5000 and default_eval_freq([1_000_000]) == 5000
     assert default_eval_freq([1000, 1500]) == 100  # divides both, at most a tenth of the smallest
     assert default_eval_freq([7]) == 1
+
+
+def test_keep_models_keeps_the_model_of_every_checkpoint(tmp_path: Path, tiny_conf: Path):
+    from stable_baselines3 import SAC
+
+    from sb3_delayed.compare.command import compare_parser
+    from sb3_delayed.compare.storage import checkpoint_root, kept_model_path
+    from sb3_delayed.compare.sweep import compare
+
+    kwargs = dict(conf_dir=tiny_conf, eval_freq=100, eval_episodes=1, random_scores=False, report=False,
+                  progress=False)  # fmt: skip
+    compare(["Pendulum-v1"], ["sac"], [0], [200, 300], tmp_path / "kept", keep_models=True, **kwargs)
+    root = checkpoint_root(tmp_path / "kept", "Pendulum-v1", "sac", 0)
+    assert sorted(path.name for path in root.glob("model_*.zip")) == [
+        "model_0000000100.zip", "model_0000000200.zip", "model_0000000300.zip"
+    ]  # fmt: skip
+    for steps in (100, 200, 300):
+        model = SAC.load(kept_model_path(tmp_path / "kept", "Pendulum-v1", "sac", 0, steps))
+        assert model.num_timesteps == steps
+    # the newest checkpoint alone keeps a replay buffer
+    assert [path.relative_to(root).as_posix() for path in root.rglob("replay_buffer*")] == [
+        "ckpt_0000000300/replay_buffer.npz"
+    ]
+    compare(["Pendulum-v1"], ["sac"], [0], [100], tmp_path / "plain", **kwargs)
+    assert not list(checkpoint_root(tmp_path / "plain", "Pendulum-v1", "sac", 0).glob("model_*"))
+    flags = ["--envs", "Pendulum-v1", "--steps", "100"]
+    assert compare_parser().parse_args([*flags, "--keep-models"]).keep_models
+    assert not compare_parser().parse_args(flags).keep_models

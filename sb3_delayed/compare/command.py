@@ -62,6 +62,9 @@ def compare_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--checkpoint-freq", type=int, default=None, help="a multiple of --eval-freq")
+    parser.add_argument(
+        "--keep-models", action="store_true", help="keep every checkpoint's model (model_<steps>.zip)"
+    )
     parser.add_argument("--workers", type=int, default=1, help="local processes, one run each")
     parser.add_argument(
         "--ray", default=None, metavar="ADDRESS", help="run on Ray ('auto', an address, 'local')"
@@ -96,6 +99,7 @@ def compare_main(argv: Sequence[str]) -> None:
         eval_freq=args.eval_freq,
         eval_episodes=args.eval_episodes,
         checkpoint_freq=args.checkpoint_freq,
+        keep_models=args.keep_models,
         workers=args.workers,
         ray_address=args.ray,
         device=args.device,

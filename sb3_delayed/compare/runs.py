@@ -2,7 +2,8 @@
 
 A run evaluates every ``eval_freq`` steps (SB3's ``EvalCallback``) and, every ``checkpoint_freq`` steps,
 writes model + replay buffer (+ VecNormalize statistics) and its evaluation history into a checkpoint
-(``storage`` explains the layout; every file is written atomically).
+(``storage`` explains the layout; every file is written atomically). A checkpoint replaces the previous
+one; with ``keep_models`` each checkpoint's model also stays, as ``model_<steps>.zip`` beside them.
 
 - **Resume**: a killed run restarts from its newest complete checkpoint; the history is cut back to that
   checkpoint, so it goes on without gap or duplicate. Its RNGs are reseeded with
@@ -35,6 +36,8 @@ from sb3_delayed.compare.storage import (
     EvalHistory,
     atomic_write_json,
     checkpoint_root,
+    keep_file,
+    kept_model_path,
     load_replay_buffer,
     read_json,
     run_dir,
@@ -59,6 +62,9 @@ class Job:
     :param algo: the rl-zoo algorithm (``sac``, ``gsac``, ...)
     :param entry: the run's rl-zoo entry (the file's, with the arm's overrides), written to the run's
         ``hyperparams.yml`` and read from there by the ExperimentManager
+    :param keep_models: keep every checkpoint's model as ``models/<env>/<arm>/seed_<s>/model_<steps>.zip``
+        (hard-linked to the checkpoint's ``model.zip``; never the replay buffer), for measurements that
+        read the model at each checkpoint
     """
 
     env_id: str
@@ -75,6 +81,7 @@ class Job:
     device: str = "cpu"
     n_threads: int = 1
     verbose: int = 0
+    keep_models: bool = False
 
     @property
     def name(self) -> str:
@@ -285,7 +292,10 @@ def _make_callbacks(job: Job, env_name: str, bookkeeping: dict[str, Any]):
                 "wall_time_s": history.wall_time_s[-1],
                 "resumes": bookkeeping["resumes"],
             }
-            write_checkpoint(bookkeeping["ckpt_root"], self.model, env_name, state)
+            checkpoint = write_checkpoint(bookkeeping["ckpt_root"], self.model, env_name, state)
+            if job.keep_models:
+                kept = kept_model_path(job.results_dir, job.env_id, job.arm, job.seed, state["timesteps"])
+                keep_file(checkpoint / "model.zip", kept)
             bookkeeping["info"].update(timesteps=state["timesteps"], wall_time_s=state["wall_time_s"])
             atomic_write_json(bookkeeping["run_dir"] / "run.json", bookkeeping["info"])
 
@@ -384,6 +394,9 @@ def _run_claimed_job(job: Job) -> dict[str, Any]:
             return {**info, "skipped": True, "evaluations": history.to_dict()}
         wall_offset, resumes = float(state["wall_time_s"]), int(state.get("resumes", 0)) + 1
         trained_agent = str(ckpt_path / "model.zip")
+        kept = kept_model_path(job.results_dir, job.env_id, job.arm, job.seed, state["timesteps"])
+        if job.keep_models and not kept.is_file():  # killed between the checkpoint and its copy
+            keep_file(trained_agent, kept)
     seed = job.seed + RESUME_SEED_STRIDE * resumes
 
     experiment = build_experiment(job, seed, trained_agent)

@@ -6,6 +6,7 @@ folder::
     <results>/runs/<env>/<arm>/seed_<s>/run.json          status, budget, hyperparameters, wall time
     <results>/random_scores.csv                           uniform-random policy score per env
     <results>/models/<env>/<arm>/seed_<s>/ckpt_<steps>/   model + replay buffer (bulky: do not commit)
+    <results>/models/<env>/<arm>/seed_<s>/model_<steps>.zip   each checkpoint's model (``keep_models``)
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import csv
 import io
 import json
 import os
+import shutil
 import tempfile
 import warnings
 from collections.abc import Callable
@@ -204,6 +206,25 @@ def run_dir(results_dir: str | os.PathLike, env_id: str, arm: str, seed: int) ->
 def checkpoint_root(results_dir: str | os.PathLike, env_id: str, arm: str, seed: int) -> Path:
     """Folder of a run's bulky checkpoints (``models/`` is git-ignored)."""
     return Path(results_dir) / "models" / env_folder(env_id) / arm / f"seed_{seed}"
+
+
+def kept_model_path(results_dir: str | os.PathLike, env_id: str, arm: str, seed: int, steps: int) -> Path:
+    """Where ``keep_models`` keeps the model of a run's checkpoint at ``steps`` (``model_<steps>.zip``, the
+    steps written with ten digits)."""
+    return checkpoint_root(results_dir, env_id, arm, seed) / f"model_{int(steps):010d}.zip"
+
+
+def keep_file(source: str | os.PathLike, target: str | os.PathLike) -> None:
+    """Make ``target`` a hard link to ``source`` (a copy where the filesystem has none), atomically: the
+    link is made under a temporary name, then renamed."""
+    target = Path(target)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    tmp.unlink(missing_ok=True)
+    try:
+        os.link(source, tmp)
+    except OSError:
+        shutil.copyfile(source, tmp)
+    os.replace(tmp, target)
 
 
 def iter_runs(results_dir: str | os.PathLike):

@@ -350,6 +350,7 @@ def compare(
     eval_freq: int | None = None,
     eval_episodes: int = 10,
     checkpoint_freq: int | None = None,
+    keep_models: bool = False,
     workers: int = 1,
     ray_address: str | None = None,
     device: str = "cpu",
@@ -378,6 +379,8 @@ def compare(
     :param eval_freq: steps between evaluations (``eval_episodes`` deterministic episodes each); default
         ``default_eval_freq`` of the budgets (5,000 for budgets of 50k and 100k, 200 for 2,000)
     :param checkpoint_freq: steps between checkpoints, a multiple of ``eval_freq`` (default: ``eval_freq``)
+    :param keep_models: keep each checkpoint's model (``models/<env>/<arm>/seed_<s>/model_<steps>.zip``;
+        only the newest checkpoint is kept otherwise)
     :param workers: local processes (one run each)
     :param ray_address: run on Ray instead (``"auto"``, an address, or ``"local"``)
     :param allow_different_entries: train even where the SAC and GSAC entries differ beyond GSAC's keys
@@ -428,6 +431,7 @@ def compare(
         eval_freq=eval_freq,
         eval_episodes=eval_episodes,
         checkpoint_freq=checkpoint_freq or eval_freq,
+        keep_models=bool(keep_models),
         gym_packages=tuple(gym_packages),
         device=device,
         n_threads=threads,
