@@ -8,6 +8,7 @@ half-written one. Layout of a results folder::
     <results>/runs/<env>/<arm>/seed_<s>/run.json          status, budget, hyperparameters, wall time
     <results>/random_scores.csv                           uniform-random policy score per env
     <results>/models/<env>/<arm>/seed_<s>/ckpt_<steps>/   model + replay buffer (bulky, not committed)
+    <results>/models/<env>/<arm>/seed_<s>/model_<steps>.zip   each checkpoint's model (``keep_models``)
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from sb3_delayed.compare.storage import (  # noqa: F401 (re-exported for the ben
     env_id_of,
     format_row,
     iter_runs,
+    kept_model_path,
     load_replay_buffer,
     read_json,
     run_dir,
@@ -100,20 +102,50 @@ def newest_checkpoints(
             yield env_id, arm, seed, newest[0]
 
 
+def kept_models(
+    results_dir: str | os.PathLike,
+    envs: list[str] | None = None,
+    arms: list[str] | None = None,
+    seeds: list[int] | None = None,
+):
+    """Yield ``(env_id, arm, seed, steps, model_path)``: every checkpoint's model kept by ``keep_models``
+    (``model_<steps>.zip``), run by run and by steps (of the given envs, arms and seeds only, when given)."""
+    found = []
+    for path in Path(results_dir).glob("models/*/*/seed_*/model_*.zip"):
+        env_id, arm, seed = _run_of(path)[1:]
+        if any(chosen is not None and value not in chosen for value, chosen in
+               ((env_id, envs), (arm, arms), (seed, seeds))):  # fmt: skip
+            continue
+        found.append((env_id, arm, seed, int(path.stem.removeprefix("model_")), path))
+    yield from sorted(found)
+
+
 def load_checkpoint_model(checkpoint: Path, device: str = "cpu"):
-    """The model of a checkpoint folder (without its replay buffer), by the algorithm its run recorded."""
+    """The model of a checkpoint folder (without its replay buffer) or of a kept ``model_<steps>.zip``, by
+    the algorithm its run recorded."""
     from sb3_delayed.zoo import register_algorithms
 
     register_algorithms()
     import rl_zoo3.train
 
+    checkpoint = Path(checkpoint)
     info = read_json(Path(run_dir(*_run_of(checkpoint))) / "run.json") or {}
     algo = info.get("algo") or ("sac" if checkpoint.parent.parent.name.startswith("sac") else "gsac")
-    return rl_zoo3.train.ALGOS[algo].load(checkpoint / "model.zip", device=device)
+    model_file = checkpoint if checkpoint.suffix == ".zip" else checkpoint / "model.zip"
+    return rl_zoo3.train.ALGOS[algo].load(model_file, device=device)
+
+
+def ent_coef_of(model: Any) -> float:
+    """The entropy coefficient alpha of a SAC or GSAC model, learnt or fixed."""
+    log_ent_coef = getattr(model, "log_ent_coef", None)
+    if log_ent_coef is not None:
+        return float(log_ent_coef.detach().exp().item())
+    return float(model.ent_coef_tensor.item())
 
 
 def _run_of(checkpoint: Path) -> tuple[Path, str, str, int]:
-    """``(results_dir, env_id, arm, seed)`` of ``<results>/models/<env>/<arm>/seed_<s>/ckpt_<steps>``."""
+    """``(results_dir, env_id, arm, seed)`` of ``<results>/models/<env>/<arm>/seed_<s>/ckpt_<steps>`` (or of
+    a ``model_<steps>.zip`` beside it)."""
     seed_dir = checkpoint.parent
     return (
         seed_dir.parent.parent.parent.parent,

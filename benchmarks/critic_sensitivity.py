@@ -29,11 +29,11 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from benchmarks._common import (  # noqa: E402
+    ent_coef_of,
     level_values,
     measure_checkpoints,  # noqa: E402
     write_commented_csv,
 )
-from benchmarks.mazes import ent_coef_of  # noqa: E402
 
 COLUMNS = (
     "env",

@@ -40,12 +40,12 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from benchmarks._common import (  # noqa: E402
+    ent_coef_of,
     level_values,
     measure_checkpoints,  # noqa: E402
     write_commented_csv,
 )
 from benchmarks.maze_diagnostics import model_levels, sample_actions  # noqa: E402
-from benchmarks.mazes import ent_coef_of  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 
 REWARD_TERMS = ("reward_survive", "reward_forward", "reward_ctrl", "reward_contact")

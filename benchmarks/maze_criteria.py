@@ -38,7 +38,7 @@ if __package__ in (None, ""):
 import numpy as np  # noqa: E402
 
 from benchmarks._common import write_commented_csv  # noqa: E402
-from benchmarks.mazes import contested_geometry  # noqa: E402
+from benchmarks.maze_geometry import contested_geometry  # noqa: E402
 from sb3_delayed import DelayedDiscount  # noqa: E402
 
 #: reward per step of the deceptive goal relative to the best goal's (the mazes' design)

@@ -1,7 +1,9 @@
 """Where a trained maze agent fails: its critic levels, its actor, or what its replay buffer holds.
 
-For every checkpoint of the runs of a ``benchmarks/mazes.py`` results folder (``models/<maze>/<arm>/
-seed_<s>/step_<n>.zip`` and the final ``replay_buffer.pkl``), three measurements:
+For every checkpoint of the runs of a ``benchmarks/mazes.py`` results folder (the model kept at each,
+``models/<env>/<arm>/seed_<s>/model_<steps>.zip``, and the replay buffer of the run's newest checkpoint,
+``ckpt_<steps>/replay_buffer.npz``, whose first ``t`` transitions are those stored by step ``t``), three
+measurements:
 
 1. **Critic accuracy per level.** From every start cell (cell centre) and from replay-buffer states
    seen up to the checkpoint, the current *stochastic* policy is rolled out on the environment without
@@ -33,7 +35,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -49,8 +50,18 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
-from benchmarks._common import atomic_save, atomic_write_text, level_values, read_json  # noqa: E402
-from benchmarks.mazes import ALGO_NAMES, MAZES, arm_class, contested_cells, ent_coef_of  # noqa: E402
+from benchmarks._common import (  # noqa: E402
+    atomic_save,
+    atomic_write_text,
+    ent_coef_of,
+    kept_models,
+    level_values,
+    load_checkpoint_model,
+    newest_checkpoints,
+    read_json,
+)
+from benchmarks.maze_geometry import MAZES, contested_cells  # noqa: E402
+from benchmarks.mazes import ALGO_NAMES  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 
 ACCURACY_COLUMNS = [
@@ -311,13 +322,45 @@ def write_rows(path: Path, columns: list[str], rows: list[dict[str, Any]], comma
     atomic_write_text(path, buffer.getvalue())
 
 
-def checkpoints(model_dir: Path) -> list[tuple[int, Path]]:
-    found = []
-    for path in model_dir.glob("step_*.zip"):
-        match = re.fullmatch(r"step_(\d+)\.zip", path.name)
-        if match:
-            found.append((int(match.group(1)), path))
-    return sorted(found)
+def stored_transitions(results_dir: Path, env_id: str, arm: str, seed: int) -> dict[str, np.ndarray] | None:
+    """Observations, rewards and dones (of the first env) of the replay buffer of the run's newest
+    checkpoint, in the order they were stored; ``None`` without one."""
+    for *_, checkpoint in newest_checkpoints(results_dir, [env_id], [arm], [seed]):
+        if (checkpoint / "replay_buffer.npz").is_file():
+            with np.load(checkpoint / "replay_buffer.npz") as data:
+                return {name: data[f"array:{name}"][:, 0] for name in ("observations", "rewards", "dones")}
+    return None
+
+
+def diagnose_checkpoint(
+    args: argparse.Namespace,
+    env_kwargs: dict[str, Any],
+    label: dict[str, Any],
+    model: Any,
+    replay: dict[str, np.ndarray],
+) -> dict[str, list[dict[str, Any]]]:
+    """The rows of the three measurements of one checkpoint (``label``: maze, arm, seed, timestep), with
+    the replay buffer's first ``timestep`` transitions (those stored by then)."""
+    env_id, stored = MAZES[label["maze"]], label["timestep"]
+    cells = contested_cells(args.out).get(label["maze"], [])
+    observations = replay["observations"][:stored]
+    outcome = episode_goals(replay["rewards"][:stored], replay["dones"][:stored], 1.0)
+    accuracy = critic_accuracy(
+        model,
+        env_id,
+        env_kwargs,
+        observations,
+        args.rollouts,
+        args.buffer_states,
+        args.horizon,
+        label["seed"],
+    )
+    env = gym.make(env_id, **env_kwargs)
+    return {
+        "critic_accuracy": [{**label, **row} for row in accuracy],
+        "preference": [{**label, **row} for row in preference_rows(model, env_id, env_kwargs, cells)],
+        "buffer": [{**label, **row} for row in buffer_rows(env, observations, outcome, cells)],
+    }
 
 
 def curve_key(row: dict[str, Any]) -> tuple[str, str, str, str]:
@@ -420,67 +463,35 @@ def main(argv: list[str] | None = None) -> None:
     tables = {name: read_rows(path) for name, path in paths.items()}
     done = {(r["maze"], r["arm"], r["seed"], r["timestep"]) for r in tables["preference"]}
     env_kwargs = read_json(args.out / "env_kwargs.json") or {}
-    for maze_name in args.mazes:
-        env_id = MAZES[maze_name]
-        cells = contested_cells(args.out).get(maze_name, [])
-        for model_dir in sorted((args.out / "models" / maze_name).glob("*/seed_*")):
-            if not model_dir.is_dir():
-                continue
-            arm, seed = model_dir.parent.name, int(model_dir.name.split("_")[1])
-            buffer_path = model_dir / "replay_buffer.pkl"
-            if (args.arms and arm not in args.arms) or (args.seeds and seed not in args.seeds):
-                continue
-            if arm not in ALGO_NAMES or not buffer_path.is_file():
-                continue
-            from stable_baselines3.common.save_util import load_from_pkl
-
-            replay = load_from_pkl(buffer_path)
-            held = replay.buffer_size if replay.full else replay.pos
-            for timestep, path in checkpoints(model_dir):
-                key = (maze_name, arm, str(seed), str(timestep))
-                if key in done or (args.timesteps and timestep not in args.timesteps):
-                    continue
-                if timestep > held:
-                    # a run still training (its buffer is saved with each checkpoint, just after it)
-                    continue
-                model = arm_class(arm).load(path, device="cpu")
-                stored = timestep
-                observations = replay.observations[:stored, 0]
-                outcome = episode_goals(replay.rewards[:stored, 0], replay.dones[:stored, 0], 1.0)
-                label = {"maze": maze_name, "arm": arm, "seed": seed, "timestep": timestep}
-                accuracy = critic_accuracy(
-                    model,
-                    env_id,
-                    env_kwargs,
-                    observations,
-                    args.rollouts,
-                    args.buffer_states,
-                    args.horizon,
-                    seed,
-                )
-                tables["critic_accuracy"] += [{**label, **row} for row in accuracy]
-                tables["preference"] += [
-                    {**label, **row} for row in preference_rows(model, env_id, env_kwargs, cells)
-                ]
-                env = gym.make(env_id, **env_kwargs)
-                tables["buffer"] += [
-                    {**label, **row} for row in buffer_rows(env, observations, outcome, cells)
-                ]
-                for name, columns in (
-                    ("critic_accuracy", ACCURACY_COLUMNS),
-                    ("preference", PREFERENCE_COLUMNS),
-                    ("buffer", BUFFER_COLUMNS),
-                ):
-                    write_rows(paths[name], columns, tables[name], command)
-                level_rows = [r for r in accuracy if r["source"] == "start_cells"]
-                print(
-                    f"{maze_name} {arm} seed {seed} step {timestep}: alpha {accuracy[0]['ent_coef']}, "
-                    + ", ".join(
-                        f"level {r['level']} rel. error {r['relative_error']} rank {r['spearman']}"
-                        for r in level_rows
-                    ),
-                    flush=True,
-                )
+    maze_of = {MAZES[maze]: maze for maze in args.mazes}
+    buffers: dict[tuple[str, str, int], dict[str, np.ndarray] | None] = {}
+    for env_id, arm, seed, timestep, path in kept_models(args.out, list(maze_of), args.arms, args.seeds):
+        maze_name = maze_of[env_id]
+        key = (maze_name, arm, str(seed), str(timestep))
+        if arm not in ALGO_NAMES or key in done or (args.timesteps and timestep not in args.timesteps):
+            continue
+        if (env_id, arm, seed) not in buffers:
+            buffers[(env_id, arm, seed)] = stored_transitions(args.out, env_id, arm, seed)
+        replay = buffers[(env_id, arm, seed)]
+        if replay is None or timestep > len(replay["observations"]):
+            continue  # a model kept after the newest checkpoint's buffer was read (a run still training)
+        label = {"maze": maze_name, "arm": arm, "seed": seed, "timestep": timestep}
+        rows = diagnose_checkpoint(args, env_kwargs, label, load_checkpoint_model(path), replay)
+        for name, columns in (
+            ("critic_accuracy", ACCURACY_COLUMNS),
+            ("preference", PREFERENCE_COLUMNS),
+            ("buffer", BUFFER_COLUMNS),
+        ):
+            tables[name] += rows[name]
+            write_rows(paths[name], columns, tables[name], command)
+        levels = [row for row in rows["critic_accuracy"] if row["source"] == "start_cells"]
+        print(
+            f"{maze_name} {arm} seed {seed} step {timestep}: alpha {levels[0]['ent_coef']}, "
+            + ", ".join(
+                f"level {r['level']} rel. error {r['relative_error']} rank {r['spearman']}" for r in levels
+            ),
+            flush=True,
+        )
     if tables["critic_accuracy"]:
         plot_accuracy(tables["critic_accuracy"], diagnostics / "critic_accuracy.png")
     if tables["preference"]:

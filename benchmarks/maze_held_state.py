@@ -4,11 +4,11 @@ checkpoint.
 With ``"once"`` a reached goal holds the ball, pays 0 and truncates the next step, so every learner
 bootstraps from the held goal state, whose only transition is a self-loop paying 0: its true value is the
 entropy bonus alone (about 0 with the learnt temperatures here). Nothing anchors a critic's value there but
-the self-loop target itself. For every checkpoint (``models/<maze>/<arm>/seed_<s>/step_<n>.zip``) this
-measures, per goal, the critics' value of the held state (``min_j Q_j`` for SAC, level 0 and the actor's
-criterion for GSAC; mean over five actions), the value of arriving (the goal's reward plus ``gamma`` times
-the held state's level-0 value), and from every non-goal cell one deterministic episode: whether it
-reaches a goal.
+the self-loop target itself. For every checkpoint's model (``models/<env>/<arm>/seed_<s>/
+model_<steps>.zip``, kept by ``benchmarks/mazes.py``) this measures, per goal, the critics' value of the
+held state (``min_j Q_j`` for SAC, level 0 and the actor's criterion for GSAC; mean over five actions), the
+value of arriving (the goal's reward plus ``gamma`` times the held state's level-0 value), and from every
+non-goal cell one deterministic episode: whether it reaches a goal.
 
 Usage::
 
@@ -20,7 +20,6 @@ Writes ``held_state/held_state.csv`` and ``held_state/held_state.png`` in the re
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 
@@ -32,28 +31,22 @@ if __package__ in (None, ""):  # run as a script: import the repository's benchm
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
-from benchmarks._common import level_values, read_json, write_commented_csv  # noqa: E402
+from benchmarks._common import (  # noqa: E402
+    kept_models,
+    level_values,
+    load_checkpoint_model,
+    read_json,
+    write_commented_csv,
+)
 from benchmarks.maze_diagnostics import model_levels  # noqa: E402
 from benchmarks.maze_stall import timed  # noqa: E402
-from benchmarks.mazes import ALGO_NAMES, MAZES, arm_class  # noqa: E402
+from benchmarks.mazes import ALGO_NAMES, MAZES  # noqa: E402
 
 COLUMNS = (
     "maze", "arm", "seed", "step", "goal", "held_q0", "held_criterion", "arrival_q0", "cells_arriving",
 )  # fmt: skip
 #: actions at which the held state's value is read (the ball does not move there, whatever the action)
 ACTIONS = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]], np.float32)
-
-
-def checkpoints(out_dir: Path, arms: list[str] | None, seeds: list[int] | None):
-    """``(maze, arm, seed, step, path)`` of every checkpoint, by run and then by step."""
-    found = []
-    for path in out_dir.glob("models/*/*/seed_*/step_*.zip"):
-        maze, arm, seed_dir = path.parent.parent.parent.name, path.parent.parent.name, path.parent.name
-        seed = int(seed_dir.removeprefix("seed_"))
-        match = re.fullmatch(r"step_(\d+)", path.stem)
-        if match and maze in MAZES and (not arms or arm in arms) and (not seeds or seed in seeds):
-            found.append((maze, arm, seed, int(match.group(1)), path))
-    yield from sorted(found)
 
 
 def measure(model, env: gym.Env, gamma: float) -> tuple[list[dict], int]:
@@ -123,8 +116,11 @@ def main(argv: list[str] | None = None) -> int:
     out_dir = Path(args.out)
     env_kwargs = read_json(out_dir / "env_kwargs.json") or {}
     rows = []
-    for maze, arm, seed, step, path in checkpoints(out_dir, args.arms, args.seeds):
-        model = arm_class(arm).load(path, device="cpu")
+    maze_of = {env_id: maze for maze, env_id in MAZES.items()}
+    for env_id, arm, seed, step, path in kept_models(
+        out_dir, list(maze_of), args.arms or None, args.seeds or None
+    ):
+        model, maze = load_checkpoint_model(path), maze_of[env_id]
         env = gym.make(MAZES[maze], **env_kwargs)
         goal_rows, arriving = measure(model, env, float(model.gamma))
         env.close()

@@ -1,7 +1,7 @@
 """Does a trained maze agent stall in front of a goal it could enter? Two measurements per run.
 
 For the newest checkpoint of every run of a ``benchmarks/mazes.py`` results folder
-(``models/<maze>/<arm>/seed_<s>/step_<n>.zip``):
+(``models/<env>/<arm>/seed_<s>/ckpt_<steps>/``):
 
 1. **Distance over an episode.** From every free cell that is not a goal, deterministic episodes of the
    registered length: at each step the ball's distance along the maze (in cells, ``goal_distances``) to
@@ -25,7 +25,6 @@ results folder, each CSV headed by the command.
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -40,9 +39,16 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
-from benchmarks._common import atomic_save, level_values, read_json, write_commented_csv  # noqa: E402
+from benchmarks._common import (  # noqa: E402
+    atomic_save,
+    level_values,
+    load_checkpoint_model,
+    newest_checkpoints,
+    read_json,
+    write_commented_csv,
+)
 from benchmarks.maze_diagnostics import model_levels  # noqa: E402
-from benchmarks.mazes import ALGO_NAMES, MAZES, arm_class  # noqa: E402
+from benchmarks.mazes import ALGO_NAMES, MAZES  # noqa: E402
 from sb3_delayed.gsac.elapsed_steps import add_elapsed_steps  # noqa: E402
 
 EPISODE_COLUMNS = [
@@ -53,18 +59,6 @@ MARGIN_COLUMNS = [
     "maze", "arm", "seed", "checkpoint_steps", "row", "col", "episode", "step", "goal", "distance",
     "criterion_enter", "criterion_wait", "margin", "level_margins",
 ]  # fmt: skip
-
-
-def newest_checkpoints(out_dir: Path, arms: list[str] | None, seeds: list[int] | None):
-    """``(maze, arm, seed, steps, path)`` of the newest ``step_<n>.zip`` of every chosen run."""
-    for seed_dir in sorted(path for path in out_dir.glob("models/*/*/seed_*") if path.is_dir()):
-        maze, arm, seed = seed_dir.parent.parent.name, seed_dir.parent.name, int(seed_dir.name.split("_")[1])
-        if (arms and arm not in arms) or (seeds and seed not in seeds) or maze not in MAZES:
-            continue
-        found = (re.fullmatch(r"step_(\d+)", path.stem) for path in seed_dir.glob("step_*.zip"))
-        steps = [int(match.group(1)) for match in found if match]
-        if steps:
-            yield maze, arm, seed, max(steps), seed_dir / f"step_{max(steps)}.zip"
 
 
 def timed(model: Any, observation: np.ndarray, elapsed: int) -> np.ndarray:
@@ -171,8 +165,10 @@ def main(argv: list[str] | None = None) -> None:
     env_kwargs = read_json(args.out / "env_kwargs.json") or {}
     th.set_num_threads(1)
     all_episodes, all_margins, by_arm = [], [], {}
-    for maze, arm, seed, steps, path in newest_checkpoints(args.out, args.arms, args.seeds):
-        model = arm_class(arm).load(str(path), device="cpu")
+    maze_of = {env_id: maze for maze, env_id in MAZES.items()}
+    for env_id, arm, seed, checkpoint in newest_checkpoints(args.out, list(maze_of), args.arms, args.seeds):
+        model, maze = load_checkpoint_model(checkpoint), maze_of[env_id]
+        steps = int(checkpoint.name.removeprefix("ckpt_"))
         head = {"maze": maze, "arm": arm, "seed": seed, "checkpoint_steps": steps}
         episodes, margins = measure_run(model, MAZES[maze], env_kwargs, args.episodes, head)
         all_episodes += episodes

@@ -152,14 +152,16 @@ def test_maze_benchmark_runs_resumes_and_plots(tmp_path):
     from benchmarks import mazes
 
     arguments = ["--steps", "120", "--seeds", "0", "--episodes-per-cell", "1", "--out", str(tmp_path)]
+    arguments += ["--checkpoint-every", "120"]
     mazes.main(arguments + ["--mazes", "UMaze"])
     for name in ("geometry.csv", "geometry.png", "UMaze.png", "summary.csv", "per_cell.csv", "COMMAND.txt"):
         assert (tmp_path / name).is_file(), name
+    runs = tmp_path / "runs" / "sb3_delayed__UMaze-v0"
     for algo in ("sac", "gsac"):
-        status = json.loads((tmp_path / "runs" / "UMaze" / algo / "seed_0" / "run.json").read_text())
-        assert status["steps"] == 120 and status["algo"] == algo
-        assert (tmp_path / "models" / "UMaze" / algo / "seed_0.zip").is_file()
-        grid = PerCellEvaluation.load(str(tmp_path / "runs" / "UMaze" / algo / "seed_0" / "grid.npz"))
+        status = json.loads((runs / algo / "seed_0" / "run.json").read_text())
+        assert status["timesteps"] == 120 and status["algo"] == algo
+        assert json.loads((runs / algo / "seed_0" / "cells_120.json").read_text())["arm"] == algo
+        grid = PerCellEvaluation.load(str(runs / algo / "seed_0" / "cells_120.npz"))
         assert grid.mean_return.shape == (8, 7)
     # geometry: deceptive preferred by gamma = 0.99 from a few U-maze cells, by Phi_1 from none
     geometry = (tmp_path / "geometry.csv").read_text().splitlines()[1:]
@@ -169,11 +171,11 @@ def test_maze_benchmark_runs_resumes_and_plots(tmp_path):
     assert 2 <= sum(row["sac_prefers"] == "deceptive" for row in umaze) <= 6
     assert sum(row["gsac_prefers"] == "deceptive" for row in umaze) == 0
     # resumed: finished runs are not trained again; the optional gsac_mass arm is added
-    stamp = (tmp_path / "runs" / "UMaze" / "sac" / "seed_0" / "grid.npz").stat().st_mtime_ns
+    stamp = (runs / "sac" / "seed_0" / "cells_120.npz").stat().st_mtime_ns
     mazes.main(arguments + ["--mazes", "UMaze", "--algos", "sac", "gsac_mass"])
-    assert (tmp_path / "runs" / "UMaze" / "sac" / "seed_0" / "grid.npz").stat().st_mtime_ns == stamp
-    status = json.loads((tmp_path / "runs" / "UMaze" / "gsac_mass" / "seed_0" / "run.json").read_text())
-    assert status["hyperparams"]["entropy_scale"] == "mass" and status["hyperparams"]["delay"] == 1
+    assert (runs / "sac" / "seed_0" / "cells_120.npz").stat().st_mtime_ns == stamp
+    status = json.loads((runs / "gsac_mass" / "seed_0" / "run.json").read_text())
+    assert status["entry"]["entropy_scale"] == "mass" and status["entry"]["delay"] == 1
     summary = (tmp_path / "summary.csv").read_text().splitlines()
     # a comment line with the command, the header, one row per algorithm
     assert summary[0].startswith("# python benchmarks/mazes.py") and len(summary) == 5
@@ -187,9 +189,9 @@ def test_maze_geometry_with_paying_absorbing_goals(tmp_path):
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-    from benchmarks import mazes
+    from benchmarks import maze_geometry
 
-    rows = mazes.measure_geometry(tmp_path, [0.99, 0.99], goal_payment="every_step")
+    rows = maze_geometry.measure_geometry(tmp_path, [0.99, 0.99], goal_payment="every_step")
     for maze in ("SMaze", "UMaze"):
         cells = [row for row in rows if row["maze"] == maze]
         # gamma = 0.99 still settles for the deceptive goal near it; Phi_1's tail sums prefer the best goal
@@ -199,24 +201,6 @@ def test_maze_geometry_with_paying_absorbing_goals(tmp_path):
             if row["sac_prefers"] == "deceptive":
                 assert row["steps_to_deceptive"] < row["steps_to_best"]
     assert "goal_payment=every_step" in (tmp_path / "geometry.csv").read_text().splitlines()[0]
-
-
-def test_benchmark_run_lock(tmp_path):
-    import os
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-    from benchmarks import mazes
-
-    assert mazes.claim_run(tmp_path / "free")
-    assert (tmp_path / "free" / "running.pid").read_text() == str(os.getpid())
-    (tmp_path / "held").mkdir()
-    (tmp_path / "held" / "running.pid").write_text(str(os.getppid()))  # a live process
-    assert not mazes.claim_run(tmp_path / "held")
-    (tmp_path / "stale").mkdir()
-    (tmp_path / "stale" / "running.pid").write_text("999999999")  # no such process
-    assert mazes.claim_run(tmp_path / "stale")
 
 
 def test_arrival_steps_follow_the_distance_to_the_goal(tmp_path):

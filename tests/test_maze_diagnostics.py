@@ -10,7 +10,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks import maze_diagnostics, mazes  # noqa: E402
+from benchmarks import maze_diagnostics, maze_geometry, maze_summary, mazes  # noqa: E402
+from benchmarks._common import checkpoint_root  # noqa: E402
 from sb3_delayed import GSAC, DelayedDiscount  # noqa: E402
 
 
@@ -54,31 +55,24 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     arguments = ["--steps", "240", "--seeds", "0", "--episodes-per-cell", "1", "--out", str(tmp_path)]
     arguments += ["--mazes", "UMaze", "--algos", "sac_g995", "gsac", "--goal-payment", "every_step"]
     mazes.main(arguments + ["--checkpoint-every", "120"])
-    for arm in ("sac_g995", "gsac"):
-        model_dir = tmp_path / "models" / "UMaze" / arm / "seed_0"
-        saved = {"step_120.zip", "step_240.zip", "replay_buffer.pkl", "trained.json"}
-        assert {p.name for p in model_dir.iterdir()} == saved
-        assert (tmp_path / "runs" / "UMaze" / arm / "seed_0" / "training.csv").is_file()
     # the summary of one budget under its own names
     mazes.main(arguments + ["--summary-only", "--summary-tag", "_240"])
     for name in ("summary_240.csv", "per_cell_240.csv", "UMaze_240.png"):
         assert (tmp_path / name).is_file(), name
-    settings = mazes.checked_hyperparams("sb3_delayed/UMaze-v0", mazes.REPO_ROOT / "zoo_hyperparams")
-    assert settings["sac_g995"]["gamma"] == 0.995 and "delay" not in settings["sac_g995"]
     small = ["--out", str(tmp_path), "--horizon", "20", "--rollouts", "1", "--buffer-states", "2"]
-    # a checkpoint beyond the saved buffer (a run still training) is left for later
-    gsac_dir = tmp_path / "models" / "UMaze" / "gsac" / "seed_0"
-    shutil.copy(gsac_dir / "step_240.zip", gsac_dir / "step_360.zip")
+    # a model kept beyond the newest checkpoint's buffer (a run still training) is left for later
+    gsac_dir = checkpoint_root(tmp_path, "sb3_delayed/UMaze-v0", "gsac", 0)
+    shutil.copy(gsac_dir / "model_0000000240.zip", gsac_dir / "model_0000000360.zip")
     maze_diagnostics.main(small + ["--timesteps", "240", "360"])
     accuracy = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "critic_accuracy.csv")
     assert {row["timestep"] for row in accuracy} == {"240"} and len(accuracy) == 2 * (1 + 2)
-    (gsac_dir / "step_360.zip").unlink()
+    (gsac_dir / "model_0000000360.zip").unlink()
     maze_diagnostics.main(small)
     accuracy = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "critic_accuracy.csv")
     # 2 arms x 2 checkpoints x 2 sources, levels: SAC 1, GSAC 2
     assert len(accuracy) == 2 * 2 * (1 + 2)
     preference = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "preference.csv")
-    contested = mazes.contested_cells(tmp_path)["UMaze"]
+    contested = maze_geometry.contested_cells(tmp_path)["UMaze"]
     assert contested == [(6, 5), (6, 4), (6, 3), (6, 2)]  # nearest the best goal first
     # the summary's per-cell table names them in that order, with both arms' rows
     cell_table = (tmp_path / "summary_240.md").read_text()
@@ -88,15 +82,15 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     buffer = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "buffer.csv")
     assert len(buffer) == 2 * 2 * len(contested)
     assert sum(int(row["transitions"]) for row in buffer if row["timestep"] == "120") <= 4 * 120
+    # the buffer rows count the transitions the newest checkpoint's buffer held by each step
+    replay = maze_diagnostics.stored_transitions(tmp_path, "sb3_delayed/UMaze-v0", "gsac", 0)
+    assert len(replay["observations"]) == 240 and replay["observations"].shape[1] == 4
+    maze = gym.make("sb3_delayed/UMaze-v0").unwrapped.maze
+    here = [tuple(maze.cell_xy_to_rowcol(obs[:2])) for obs in replay["observations"][:120]]
+    first = [row for row in buffer if (row["arm"], row["timestep"]) == ("gsac", "120")]
+    assert [int(row["transitions"]) for row in first] == [here.count(cell) for cell in contested]
     assert (tmp_path / "diagnostics" / "critic_accuracy.png").stat().st_size > 0
     assert (tmp_path / "diagnostics" / "preference.png").stat().st_size > 0
-    # a run trained to its budget but stopped before its evaluation is evaluated, not trained again
-    run_dir = tmp_path / "runs" / "UMaze" / "gsac" / "seed_0"
-    (run_dir / "run.json").unlink()
-    checkpoint = tmp_path / "models" / "UMaze" / "gsac" / "seed_0" / "step_240.zip"
-    stamp = checkpoint.stat().st_mtime_ns
-    mazes.main(arguments)
-    assert (run_dir / "run.json").is_file() and checkpoint.stat().st_mtime_ns == stamp
     # resumed: nothing is recomputed
     stamp = (tmp_path / "diagnostics" / "preference.csv").stat().st_mtime_ns
     maze_diagnostics.main(small)
@@ -117,9 +111,9 @@ def test_headline_metrics_over_seeds():
         mean_return[1, 1:3] = [10.0 * best, 10.0]
         goals = {"best": (1, 2), "deceptive": (1, 1)}
         grids.append(PerCellEvaluation("x", maze_map, goals, mean_return, share, 1))
-    metrics = mazes.headline_metrics(grids, contested=[(1, 1)])
+    metrics = maze_summary.headline_metrics(grids, contested=[(1, 1)])
     # contested cell (1, 1): 1.0 and 0.5 over the two seeds; every episode reached a goal
     assert metrics["contested_best"].startswith("0.750 [0.500, 1.000]")
     assert metrics["any_goal"].startswith("1.000")
     assert metrics["return"].startswith("8.750")
-    assert mazes.headline_metrics(grids, contested=[])["contested_best"] == ""
+    assert maze_summary.headline_metrics(grids, contested=[])["contested_best"] == ""

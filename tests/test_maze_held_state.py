@@ -9,6 +9,7 @@ import pytest
 import torch as th
 
 from benchmarks import maze_held_state
+from benchmarks._common import kept_model_path
 from sb3_delayed import GSAC
 
 
@@ -22,11 +23,11 @@ def test_held_state_values_of_tiny_checkpoints(tmp_path, criterion_origin):
         seed=0,
         criterion_origin=criterion_origin,
     )
-    run = tmp_path / "models" / "UMaze" / "gsac_w01" / "seed_0"
-    run.mkdir(parents=True)
-    for steps in (20, 40):
+    for steps in (20, 40):  # each checkpoint's model, kept by compare (keep_models)
         model.learn(20, reset_num_timesteps=False)
-        model.save(run / f"step_{steps}.zip")
+        path = kept_model_path(tmp_path, "sb3_delayed/UMaze-v0", "gsac_w01", 0, steps)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        model.save(path)
     (tmp_path / "env_kwargs.json").write_text(json.dumps({"goal_payment": "once"}))
     maze_held_state.main(["--out", str(tmp_path)])
 
@@ -36,7 +37,7 @@ def test_held_state_values_of_tiny_checkpoints(tmp_path, criterion_origin):
     assert [(row["step"], row["goal"]) for row in rows] == [
         ("20", "best"), ("20", "deceptive"), ("40", "best"), ("40", "deceptive")
     ]  # fmt: skip
-    last = GSAC.load(run / "step_40.zip")
+    last = GSAC.load(path)
     env = gym.make("sb3_delayed/UMaze-v0")
     goal = env.unwrapped.goal_positions["best"]
     held = np.tile(np.concatenate([goal, [0.0, 0.0]]).astype(np.float32), (5, 1))

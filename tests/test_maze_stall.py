@@ -8,6 +8,7 @@ import pytest
 import torch as th
 
 from benchmarks import maze_stall
+from benchmarks._common import checkpoint_root
 from sb3_delayed import GSAC
 
 
@@ -22,9 +23,12 @@ def test_stall_measurements_of_a_tiny_model(tmp_path):
         "MlpPolicy", "sb3_delayed/UMaze-v0", policy_kwargs={"net_arch": [8]}, learning_starts=10, seed=0
     )
     model.learn(20)
-    run = tmp_path / "models" / "UMaze" / "gsac_w01" / "seed_0"
-    run.mkdir(parents=True)
-    model.save(run / "step_20.zip")
+    # the run's newest checkpoint, in compare's layout (an older one is not read)
+    run = checkpoint_root(tmp_path, "sb3_delayed/UMaze-v0", "gsac_w01", 0)
+    for steps in (10, 20):
+        (run / f"ckpt_{steps:010d}").mkdir(parents=True)
+        model.save(run / f"ckpt_{steps:010d}" / "model.zip")
+        (run / f"ckpt_{steps:010d}" / "state.json").write_text(json.dumps({"timesteps": steps}))
     (tmp_path / "env_kwargs.json").write_text(json.dumps({"goal_payment": "once"}))
     maze_stall.main(["--out", str(tmp_path), "--episodes", "1"])
 
@@ -33,6 +37,7 @@ def test_stall_measurements_of_a_tiny_model(tmp_path):
     starts = [cell for cell in maze.start_cells() if cell not in maze.goal_cells.values()]
     assert len(episodes) == len(starts)
     assert {(int(row["row"]), int(row["col"])) for row in episodes} == set(starts)
+    assert {row["checkpoint_steps"] for row in episodes} == {"20"}
     for row in episodes:
         assert row["goal"] in ("", "best", "deceptive")
         assert (row["arrival_step"] == "") == (row["goal"] == "")

@@ -1,0 +1,358 @@
+"""The summary of the maze study (stage 3 of ``benchmarks/mazes.py``): tables and figures of the per-cell
+evaluations of one budget.
+
+``summarize`` writes ``per_cell<tag>.csv`` (one row per run and cell), ``summary<tag>.csv`` and
+``summary<tag>.md`` (per maze and arm, then per arm over both mazes, with 95% bootstrap CIs over runs, the
+tests against ``REFERENCE_ARMS`` and the contested cells seed by seed) and one figure per maze
+(``<maze><tag>.png``). The contested cells are those where the scripted arrival times of ``geometry.csv``
+make a ``gamma = 0.99`` agent prefer the deceptive goal.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks._common import atomic_save, atomic_write_text, bootstrap_mean_ci
+from benchmarks.maze_geometry import MAZES, contested_cells
+from benchmarks.mazes import ALGO_NAMES, ALGOS
+from sb3_delayed.evaluation import PerCellEvaluation, plot_per_cell
+
+#: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the
+#: MuJoCo study), then the configuration the maze study chose (``Phi_1`` with ``"mass"``)
+REFERENCE_ARMS = ("gsac_w01", "gsac_mass")
+
+
+def run_metrics(grid: PerCellEvaluation, contested: list[tuple[int, int]]) -> dict[str, float]:
+    """One run's share of episodes reaching the best goal from the contested cells (absent without
+    contested cells), share reaching some goal (all cells), mean return (all cells) and mean arrival step
+    (absent for evaluations written before arrival steps were measured)."""
+    free = np.isfinite(grid.mean_return)
+    reached = grid.goal_share["best"] + grid.goal_share["deceptive"]
+    metrics = {}
+    if contested:
+        metrics["contested_best"] = float(np.mean([grid.goal_share["best"][cell] for cell in contested]))
+    metrics["any_goal"] = float(np.mean(reached[free]))
+    metrics["return"] = float(np.mean(grid.mean_return[free]))
+    # the mean arrival step over the cells some episode reached a goal from (evaluations that measured it)
+    if grid.arrival_step is not None and np.any(np.isfinite(grid.arrival_step)):
+        metrics["arrival_step"] = float(np.nanmean(grid.arrival_step))
+    return metrics
+
+
+def mean_ci_text(per_run: dict[str, list[float]]) -> dict[str, str]:
+    """``"mean [low, high]"`` (95% bootstrap CI over runs) of each metric's per-run values."""
+    metrics = {}
+    for name, values in per_run.items():
+        if values:
+            mean, low, high = bootstrap_mean_ci(np.array(values))
+            metrics[name] = f"{mean:.3f} [{low:.3f}, {high:.3f}]"
+        else:
+            metrics[name] = ""
+    return metrics
+
+
+def metrics_over_runs(runs: list[tuple[PerCellEvaluation, list[tuple[int, int]]]]) -> dict[str, str]:
+    """``"mean [low, high]"`` over runs of :func:`run_metrics`, each run with its maze's contested cells."""
+    per_run: dict[str, list[float]] = {"contested_best": [], "any_goal": [], "return": [], "arrival_step": []}
+    for grid, contested in runs:
+        for name, value in run_metrics(grid, contested).items():
+            per_run[name].append(value)
+    return mean_ci_text(per_run)
+
+
+def headline_metrics(grids: list[PerCellEvaluation], contested: list[tuple[int, int]]) -> dict[str, str]:
+    """Mean over seeds and 95% bootstrap CI over seeds of: the share of episodes reaching the best goal
+    from the contested cells, the share reaching some goal (all cells), the mean return (all cells)."""
+    return metrics_over_runs([(grid, contested) for grid in grids])
+
+
+def runs_of_both_mazes(
+    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]], contested: dict[str, list], algo: str
+) -> list[tuple[str, PerCellEvaluation, list]] | None:
+    """Every run of ``algo`` in both mazes as (label, grid, its maze's contested cells), labels like
+    ``U0`` / ``S3``; ``None`` unless ``algo`` has runs in every maze."""
+    if not all((maze_name, algo) in runs for maze_name in MAZES):
+        return None
+    return [
+        (f"{maze_name[0]}{seed}", grid, contested.get(maze_name, []))
+        for maze_name in MAZES
+        for seed, grid in runs[(maze_name, algo)]
+    ]
+
+
+def pooled_rows(
+    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]], contested: dict[str, list]
+) -> list[dict[str, Any]]:
+    """Per arm, the headline metrics over every run of both mazes (each run weighs the same; bootstrap
+    over runs): the average "over the seeds and both mazes" of the study's criterion."""
+    rows = []
+    for algo in ALGOS:
+        labelled = runs_of_both_mazes(runs, contested, algo)
+        if labelled is None:
+            continue
+        metrics = metrics_over_runs([(grid, cells) for _, grid, cells in labelled])
+        rows.append({"algo": algo, "runs": " ".join(label for label, _, _ in labelled), **metrics})
+    return rows
+
+
+def comparison_rows(
+    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]],
+    contested: dict[str, list],
+    reference: str = "gsac_mass",
+    n_resamples: int = 100_000,
+) -> list[dict[str, Any]]:
+    """Per arm other than ``reference`` (one of ``REFERENCE_ARMS``), over every run of both mazes: the
+    per-run share of the contested cells' episodes reaching the best goal, the difference of means
+    (reference minus arm) and one-sided p-values that the reference's runs reach it more often (a
+    permutation test of that difference and a Mann-Whitney U test)."""
+    from scipy import stats
+
+    def per_run(algo: str) -> list[float] | None:
+        labelled = runs_of_both_mazes(runs, contested, algo)
+        if labelled is None:
+            return None
+        return [run_metrics(grid, cells).get("contested_best", np.nan) for _, grid, cells in labelled]
+
+    ours = per_run(reference)
+    rows: list[dict[str, Any]] = []
+    if ours is None or not np.all(np.isfinite(ours)):
+        return rows
+    for algo in ALGOS:
+        theirs = per_run(algo) if algo != reference else None
+        if theirs is None or not np.all(np.isfinite(theirs)):
+            continue
+        x, y = np.array(ours), np.array(theirs)
+        permutation = stats.permutation_test(
+            (x, y),
+            lambda a, b, axis: np.mean(a, axis=axis) - np.mean(b, axis=axis),
+            alternative="greater",
+            n_resamples=n_resamples,
+            vectorized=True,
+            random_state=0,
+        )
+        mann_whitney = stats.mannwhitneyu(x, y, alternative="greater") if np.ptp(np.r_[x, y]) > 0 else None
+        rows.append(
+            {
+                "algo": algo,
+                "reference": reference,
+                "runs": f"{len(x)} / {len(y)}",
+                "reference_mean": float(x.mean()),
+                "mean": float(y.mean()),
+                "difference": float(x.mean() - y.mean()),
+                "permutation_p": float(permutation.pvalue),
+                "mann_whitney_p": float(mann_whitney.pvalue) if mann_whitney is not None else 1.0,
+            }
+        )
+    return rows
+
+
+def comparison_markdown(rows: list[dict[str, Any]]) -> str:
+    """The table of :func:`comparison_rows`."""
+    if not rows:
+        return ""
+    reference = ALGO_NAMES[rows[0]["reference"]]
+    lines = [
+        f"\nAgainst {reference}, both mazes: share of a run's contested-cell episodes that reach the best "
+        f"goal, mean over runs; one-sided p-values that {reference} reaches it more often:\n\n",
+        f"| arm | runs ({reference} / arm) | {reference} | arm | difference | permutation p "
+        "| Mann-Whitney p |\n|---|---|---|---|---|---|---|\n",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {ALGO_NAMES[row['algo']]} | {row['runs']} | {row['reference_mean']:.3f} | {row['mean']:.3f} "
+            f"| {row['difference']:+.3f} | {row['permutation_p']:.2g} | {row['mann_whitney_p']:.2g} |\n"
+        )
+    return "".join(lines)
+
+
+def _share_text(value: float) -> str:
+    return f"{value:.2f}".rstrip("0").rstrip(".")
+
+
+def contested_cell_markdown(
+    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]], contested: dict[str, list]
+) -> str:
+    """Per maze, a table of each arm's share of episodes reaching the best goal from every contested
+    cell (nearest the best goal first), seed by seed in the order of the seeds column."""
+    lines = []
+    for maze_name in MAZES:
+        cells = contested.get(maze_name, [])
+        arms = [algo for algo in ALGOS if (maze_name, algo) in runs]
+        if not cells or not arms:
+            continue
+        lines.append(
+            f"\n{maze_name}, share of the episodes from each contested cell (row, col) that reach the best "
+            "goal, nearest the best goal first:\n\n"
+        )
+        lines.append("| arm | seeds | " + " | ".join(f"({row}, {col})" for row, col in cells) + " |\n")
+        lines.append("|---|---|" + "---|" * len(cells) + "\n")
+        for algo in arms:
+            seeds = runs[(maze_name, algo)]
+            entries = []
+            for cell in cells:
+                values = [_share_text(float(grid.goal_share["best"][cell])) for _, grid in seeds]
+                same = len(values) > 1 and len(set(values)) == 1
+                entries.append(f"{values[0]} ({len(values)} seeds)" if same else ", ".join(values))
+            seed_text = " ".join(str(seed) for seed, _ in seeds)
+            lines.append(f"| {ALGO_NAMES[algo]} | {seed_text} | " + " | ".join(entries) + " |\n")
+    return "".join(lines)
+
+
+def summary_markdown(
+    summary_rows: list[dict[str, Any]],
+    pooled: list[dict[str, Any]],
+    command: str,
+    steps: int | None,
+    cell_table: str = "",
+) -> str:
+    """The summary as Markdown tables (per maze and arm, then per arm over both mazes), for the docs."""
+    header = (
+        "| {first} | arm | {runs} | best goal from the contested cells | some goal (all cells) "
+        "| mean 100-step return | mean arrival step |\n|---|---|---|---|---|---|---|\n"
+    )
+    lines = [f"<!-- {command} -->\n", f"Per maze, {steps or 'any number of'} steps:\n\n"]
+    lines.append(header.format(first="maze", runs="seeds"))
+    for row in summary_rows:
+        lines.append(
+            f"| {row['maze']} | {ALGO_NAMES[row['algo']]} | {row['seeds']} | {row['contested_best']} "
+            f"| {row['any_goal']} | {row['return']} | {row.get('arrival_step', '')} |\n"
+        )
+    if pooled:
+        lines.append("\nBoth mazes together (each run weighs the same; U = UMaze, S = SMaze seeds):\n\n")
+        lines.append(header.format(first="mazes", runs="runs"))
+        for row in pooled:
+            lines.append(
+                f"| both | {ALGO_NAMES[row['algo']]} | {row['runs']} | {row['contested_best']} "
+                f"| {row['any_goal']} | {row['return']} | {row.get('arrival_step', '')} |\n"
+            )
+    lines.append(cell_table)
+    return "".join(lines)
+
+
+def summarize(
+    out_dir: Path,
+    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]],
+    steps: int | None,
+    command: str,
+    tag: str = "",
+) -> list[dict[str, Any]]:
+    """``per_cell<tag>.csv``, ``summary<tag>.csv``, ``summary<tag>.md`` and ``<maze><tag>.png`` of a
+    budget's evaluations ``runs`` (per (maze, arm), the seeds and their per-cell evaluations)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    contested = contested_cells(out_dir)
+    per_cell = io.StringIO()
+    per_cell.write(f"# {command}\n")
+    cell_writer = csv.writer(per_cell, lineterminator="\n")
+    cell_writer.writerow(
+        ["maze", "algo", "seed", "row", "col", "mean_return", "best_share", "deceptive_share"]
+    )
+    summary_rows = []
+    for (maze_name, algo), seeds in sorted(
+        runs.items(), key=lambda item: (item[0][0], ALGOS.index(item[0][1]))
+    ):
+        for seed, grid in seeds:
+            for row, col in zip(*np.nonzero(np.isfinite(grid.mean_return)), strict=True):
+                cell_writer.writerow(
+                    [
+                        maze_name,
+                        algo,
+                        seed,
+                        row,
+                        col,
+                        f"{grid.mean_return[row, col]:.4f}",
+                        f"{grid.goal_share['best'][row, col]:.4f}",
+                        f"{grid.goal_share['deceptive'][row, col]:.4f}",
+                    ]
+                )
+        average = PerCellEvaluation.average([grid for _, grid in seeds])
+        free = np.isfinite(average.mean_return)
+        per_seed_best = [float(np.mean(grid.goal_share["best"][free] > 0.5)) for _, grid in seeds]
+        summary_rows.append(
+            {
+                "maze": maze_name,
+                "algo": algo,
+                "n_seeds": len(seeds),
+                "seeds": " ".join(str(seed) for seed, _ in seeds),
+                **headline_metrics([grid for _, grid in seeds], contested.get(maze_name, [])),
+                "mean_return": round(float(np.mean(average.mean_return[free])), 4),
+                "best_share": round(float(np.mean(average.goal_share["best"][free])), 4),
+                "deceptive_share": round(float(np.mean(average.goal_share["deceptive"][free])), 4),
+                "ends_nearer_best_share": round(float(np.mean(average.nearer_share["best"][free])), 4)
+                if "best" in average.nearer_share
+                else "",
+                "no_goal_share": round(
+                    float(
+                        1 - np.mean(average.goal_share["best"][free] + average.goal_share["deceptive"][free])
+                    ),
+                    4,
+                ),
+                "cells_mostly_best_per_seed": " ".join(f"{v:.3f}" for v in per_seed_best),
+            }
+        )
+    atomic_write_text(out_dir / f"per_cell{tag}.csv", per_cell.getvalue())
+    if summary_rows:
+        summary = io.StringIO()
+        summary.write(f"# {command}\n")
+        writer = csv.DictWriter(summary, fieldnames=list(summary_rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(summary_rows)
+        atomic_write_text(out_dir / f"summary{tag}.csv", summary.getvalue())
+        atomic_write_text(
+            out_dir / f"summary{tag}.md",
+            summary_markdown(
+                summary_rows,
+                pooled_rows(runs, contested),
+                command,
+                steps,
+                "".join(comparison_markdown(comparison_rows(runs, contested, arm)) for arm in REFERENCE_ARMS)
+                + contested_cell_markdown(runs, contested),
+            ),
+        )
+
+    for maze_name in MAZES:
+        arms = [(algo, runs[(maze_name, algo)]) for algo in ALGOS if (maze_name, algo) in runs]
+        if not arms:
+            continue
+        figure, axes = plt.subplots(3, len(arms), figsize=(3.4 * len(arms) + 1.2, 10.6), squeeze=False)
+        # one colour scale for every arm: 0 .. the largest mean return (above 1 when goals pay every step)
+        largest = max(float(np.nanmax(grid.mean_return)) for _, seeds in arms for _, grid in seeds)
+        return_scale = max(1.0, largest)
+        for column, (algo, seeds) in enumerate(arms):
+            average = PerCellEvaluation.average([grid for _, grid in seeds])
+            name = ALGO_NAMES[algo]
+            footer = f"{len(seeds)} seed(s), {steps or '?'} steps"
+            image = plot_per_cell(
+                average, ax=axes[0, column], vmax=return_scale, title=f"{name}: mean return\n{footer}"
+            )
+            share = plot_per_cell(
+                average,
+                ax=axes[1, column],
+                quantity="best_share",
+                cmap="RdYlGn",
+                title=f"{name}: share reaching best goal\n{footer}",
+            )
+            if "best" in average.nearer_share:
+                plot_per_cell(
+                    average,
+                    ax=axes[2, column],
+                    quantity="best_nearer_share",
+                    cmap="RdYlGn",
+                    title=f"{name}: share ending nearer\nbest goal (reached or not)",
+                )
+        figure.colorbar(image, ax=axes[0, :].tolist(), shrink=0.8)
+        figure.colorbar(share, ax=axes[1, :].tolist(), shrink=0.8)
+        figure.colorbar(share, ax=axes[2, :].tolist(), shrink=0.8)
+        atomic_save(
+            out_dir / f"{maze_name}{tag}.png", lambda path, f=figure: f.savefig(path, format="png", dpi=130)
+        )
+        plt.close(figure)
+    return summary_rows
