@@ -431,6 +431,11 @@ def convert_run(out_dir: Path, maze: str, arm: str, seed: int, hyperparams_dir: 
     point = resume_point(out_dir, maze, arm, seed, records)
     if point is not None and write_legacy_checkpoint(out_dir, maze, arm, seed, point):
         write_legacy_run(out_dir, maze, arm, seed, point, hyperparams_dir)
+    elif records:  # no checkpoint to go on from: done at its newest evaluated budget, as it was
+        newest = max(records, key=lambda record: record["steps"])
+        point = {"steps": int(newest["steps"]), "wall_s": float(newest.get("train_wall_s") or 0.0),
+                 "hyperparams": newest.get("hyperparams"), "done": True}  # fmt: skip
+        write_legacy_run(out_dir, maze, arm, seed, point, hyperparams_dir)
     final = out_dir / "models" / maze / arm / f"seed_{seed}.zip"
     if final.is_file():  # kept where no step model of its steps is
         kept = kept_model_path(out_dir, MAZES[maze], arm, seed, saved_model_steps(final))
@@ -452,7 +457,10 @@ def convert_legacy(out_dir: Path, hyperparams_dir: Path = REPO_ROOT / "zoo_hyper
       exist: compare's checkpoint ``ckpt_<steps>/`` and a ``run.json`` saying the run reached those steps,
       so compare extends it to a larger budget instead of training it again. Its evaluation history
       (``evaluations.csv``) starts empty, at the converted step: the learning curve of an extended run
-      begins there.
+      begins there;
+    - a run evaluated without the models to go on from (a folder copied without ``models/``) gets a
+      ``run.json`` saying it reached its newest evaluated budget, so a command at that budget leaves it
+      alone; a larger budget trains it again from the start, its evaluations kept.
 
     The old files of a run are removed only after its new ones are written; a folder a live process of the
     earlier script is still training (its ``running.pid``) is refused.

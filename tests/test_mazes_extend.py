@@ -251,10 +251,18 @@ def test_a_legacy_folder_is_converted_summarised_and_extended(tmp_path, capsys):
     info = read_json(folder / "run.json")
     assert info["timesteps"] == 200 and info["status"] == "done" and info["algo"] == "gsac"
     assert info["entry"]["env_kwargs"] == EVERY_STEP and info["entry"]["delay_weights"] == [0.0, 1.0]
-    # the run without models keeps its evaluation only
+    # the run without models keeps its evaluation, done at its budget: a command at that budget trains nothing
     sac = run_dir(tmp_path, UMAZE, "sac", 1)
-    assert sorted(path.name for path in sac.iterdir()) == ["cells_200.json", "cells_200.npz"]
+    assert sorted(path.name for path in sac.iterdir()) == [
+        "cells_200.json", "cells_200.npz", "evaluations.csv", "run.json"
+    ]  # fmt: skip
     assert read_json(sac / "cells_200.json")["earlier_run_json"]["train_wall_s"] == 1.5
+    assert read_json(sac / "run.json")["timesteps"] == 200 and read_json(sac / "run.json")["status"] == "done"
+    sac_arguments = ["--out", str(tmp_path), "--goal-payment", "every_step", "--mazes", "UMaze"]
+    mazes.main(
+        sac_arguments + ["--seeds", "1", "--algos", "sac", "--steps", "200", "--checkpoint-every", "100"]
+    )
+    assert not checkpoint_root(tmp_path, UMAZE, "sac", 1).exists()
 
     # the summaries read the converted evaluations of either budget
     for steps in (100, 200):
