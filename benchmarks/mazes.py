@@ -111,6 +111,17 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
             "replay_buffer_kwargs": {"handle_timeout_termination": False},
         },
     ),
+    # the time-consistent criterion, a time-limit truncation bootstrapping from its last step's elapsed count
+    # (GSAC's truncated_elapsed_step="last"), the time limit staying a truncation
+    "gsac_episode_last": (
+        "gsac",
+        {
+            "entropy_scale": "mass",
+            "delay_weights": [1.0, 0.1],
+            "criterion_origin": "episode",
+            "truncated_elapsed_step": "last",
+        },
+    ),
     # the stationary candidate: a termination enters an absorbing state paying (1 - gamma_0) r per step
     "gsac_absorbing": (
         "gsac",
@@ -129,6 +140,7 @@ ALGO_NAMES = {
     "gsac_episode": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start)",
     "gsac_absorbing": "GSAC (Phi_0 + 0.1 Phi_1, absorbing terminal targets)",
     "gsac_episode_tl": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start, time limit ends it)",
+    "gsac_episode_last": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start, truncation at its last step)",
 }
 ALGOS = tuple(ARMS)
 #: evaluation episodes of compare's learning curve (every ``--checkpoint-every`` steps)
