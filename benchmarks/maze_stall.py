@@ -11,6 +11,12 @@ For the newest checkpoint of every run of a ``benchmarks/mazes.py`` results fold
    arrived): the actor's criterion (GSAC: ``scale * sum_d w_d min_j Q_{d,j}``; SAC: ``min_j Q_j``) and each
    level's value for the scripted action that enters that goal (``expert_action``) and for the zero
    action (wait). ``margin = enter - wait``: negative where the agent's own values say waiting is better.
+3. **The values themselves.** At the same states: each level's value of the policy's own (deterministic)
+   action and the policy's entropy ``-log pi`` (mean of 64 samples), with the run's ``alpha``; a goal pays
+   at most 1 once, so a level-0 value above 1 is an overestimate. For a time-indexed GSAC
+   (``criterion_origin="episode"``) the same values at the first 20 such states with the elapsed step set
+   to each of ``ELAPSED_GRID`` (the state held fixed): values that climb with ``n`` bootstrap from an
+   elapsed step the critics never train on.
 
 Usage::
 
@@ -18,8 +24,9 @@ Usage::
     python benchmarks/maze_stall.py --out results/mazes_once_100k --arms gsac_w01 --seeds 0
 
 Writes ``stall/episodes.csv`` (one row per episode), ``stall/margins.csv`` (one row per state next to a
-goal) and ``stall/distance.png`` (median distance to the nearest goal over the episode, per arm) in the
-results folder, each CSV headed by the command.
+goal), ``stall/values.csv`` (one row per run: the medians of 3.) and ``stall/distance.png`` (median
+distance to the nearest goal over the episode, per arm) in the results folder, each CSV headed by the
+command.
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ import torch as th  # noqa: E402
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import (  # noqa: E402
     atomic_save,
+    ent_coef_of,
     level_values,
     load_checkpoint_model,
     newest_checkpoints,
@@ -57,8 +65,11 @@ EPISODE_COLUMNS = [
 ]  # fmt: skip
 MARGIN_COLUMNS = [
     "maze", "arm", "seed", "checkpoint_steps", "row", "col", "episode", "step", "goal", "distance",
-    "criterion_enter", "criterion_wait", "margin", "level_margins",
+    "criterion_enter", "criterion_wait", "margin", "level_margins", "policy_levels", "entropy",
 ]  # fmt: skip
+VALUE_COLUMNS = ["maze", "arm", "seed", "checkpoint_steps", "states", "alpha", "entropy", "policy_levels"]
+#: elapsed steps at which a time-indexed model's values are read at fixed states (3.)
+ELAPSED_GRID = (0, 25, 50, 75, 99, 100, 150)
 
 
 def timed(model: Any, observation: np.ndarray, elapsed: int) -> np.ndarray:
@@ -80,6 +91,36 @@ def criterion(
         table = model._shifted_weights.cpu().numpy()
         weights = table[min(elapsed, len(table) - 1)]
     return scale * (weights @ levels), levels
+
+
+def own_values(model: Any, observation: np.ndarray, elapsed: int) -> tuple[np.ndarray, float]:
+    """Every level's value (reward units) of the policy's deterministic action at one state after
+    ``elapsed`` steps, and the policy's entropy there (``-log pi``, mean over 64 samples)."""
+    timed_observation = timed(model, observation, elapsed)
+    action, _ = model.predict(observation, state=np.array([elapsed]), deterministic=True)
+    levels = level_values(model, timed_observation[None], np.asarray(action)[None])[:, 0]
+    batch = th.as_tensor(np.repeat(timed_observation[None], 64, axis=0), dtype=th.float32)
+    with th.no_grad():
+        _, log_prob = model.actor.action_log_prob(batch)
+    return levels, float(-log_prob.mean())
+
+
+def value_rows(model: Any, margins: list[dict], head: dict) -> list[dict]:
+    """One row of medians over the states next to a goal (3.), then, for a time-indexed model, one row per
+    elapsed step of ``ELAPSED_GRID`` over its first 20 such states."""
+    if not margins:
+        return []
+    levels = np.array([[float(v) for v in row["policy_levels"].split()] for row in margins])
+    alpha = ent_coef_of(model)
+    entropy = float(np.median([row["entropy"] for row in margins]))
+    rows = [{**head, "states": len(margins), "alpha": alpha, "entropy": entropy,
+             "policy_levels": " ".join(f"{v:.4g}" for v in np.median(levels, axis=0))}]  # fmt: skip
+    if getattr(model, "_time_indexed", False):
+        for elapsed in ELAPSED_GRID:
+            at_n = np.array([own_values(model, row["observation"], elapsed)[0] for row in margins[:20]])
+            rows.append({**head, "states": f"first {len(at_n)}, n = {elapsed}", "alpha": alpha, "entropy": "",
+                         "policy_levels": " ".join(f"{v:.4g}" for v in np.median(at_n, axis=0))})  # fmt: skip
+    return rows
 
 
 def measure_run(model: Any, env_id: str, env_kwargs: dict, episodes: int, head: dict) -> tuple[list, list]:
@@ -104,11 +145,14 @@ def measure_run(model: Any, env_id: str, env_kwargs: dict, episodes: int, head: 
                     enter = maze.expert_action(observation, nearest)
                     stay = np.zeros(2, np.float32)
                     values, levels = criterion(model, observation, np.stack([enter, stay]), step - 1)
+                    policy_levels, entropy = own_values(model, observation, step - 1)
                     margin_rows.append(
                         {**head, "row": cell[0], "col": cell[1], "episode": episode, "step": step,
                          "goal": nearest, "distance": distances[nearest], "criterion_enter": values[0],
                          "criterion_wait": values[1], "margin": values[0] - values[1],
-                         "level_margins": " ".join(f"{v:.4g}" for v in levels[:, 0] - levels[:, 1])}
+                         "level_margins": " ".join(f"{v:.4g}" for v in levels[:, 0] - levels[:, 1]),
+                         "policy_levels": " ".join(f"{v:.4g}" for v in policy_levels), "entropy": entropy,
+                         "observation": observation}
                     )  # fmt: skip
                 action, _ = model.predict(observation, state=np.array([step - 1]), deterministic=True)
                 observation, _, terminated, truncated, info = env.step(action)
@@ -164,13 +208,16 @@ def main(argv: list[str] | None = None) -> None:
     command = "python benchmarks/maze_stall.py " + " ".join(sys.argv[1:] if argv is None else argv)
     env_kwargs = read_json(args.out / "env_kwargs.json") or {}
     th.set_num_threads(1)
-    all_episodes, all_margins, by_arm = [], [], {}
+    all_episodes, all_margins, all_values, by_arm = [], [], [], {}
     maze_of = {env_id: maze for maze, env_id in MAZES.items()}
     for env_id, arm, seed, checkpoint in newest_checkpoints(args.out, list(maze_of), args.arms, args.seeds):
         model, maze = load_checkpoint_model(checkpoint), maze_of[env_id]
         steps = int(checkpoint.name.removeprefix("ckpt_"))
         head = {"maze": maze, "arm": arm, "seed": seed, "checkpoint_steps": steps}
         episodes, margins = measure_run(model, MAZES[maze], env_kwargs, args.episodes, head)
+        all_values += value_rows(model, margins, head)
+        for row in margins:
+            del row["observation"]  # (kept for value_rows only)
         all_episodes += episodes
         all_margins += margins
         by_arm.setdefault(f"{maze} {ALGO_NAMES.get(arm, arm)}", []).extend(episodes)
@@ -186,6 +233,7 @@ def main(argv: list[str] | None = None) -> None:
     stall.mkdir(exist_ok=True)
     write_commented_csv(stall / "episodes.csv", all_episodes, EPISODE_COLUMNS, command)
     write_commented_csv(stall / "margins.csv", all_margins, MARGIN_COLUMNS, command)
+    write_commented_csv(stall / "values.csv", all_values, VALUE_COLUMNS, command)
     plot_distance(by_arm, stall / "distance.png")
 
 

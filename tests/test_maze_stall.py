@@ -49,6 +49,37 @@ def test_stall_measurements_of_a_tiny_model(tmp_path):
             float(row["criterion_enter"]) - float(row["criterion_wait"])
         )
     assert (tmp_path / "stall" / "distance.png").is_file()
+    (values,) = read_rows(tmp_path / "stall" / "values.csv")  # one run, not time-indexed: one row
+    own = np.array([[float(v) for v in row["policy_levels"].split()] for row in margins])
+    np.testing.assert_allclose(
+        [float(v) for v in values["policy_levels"].split()], np.median(own, 0), rtol=1e-3
+    )
+    assert int(values["states"]) == len(margins)
+    assert float(values["alpha"]) == pytest.approx(float(model.log_ent_coef.exp()), rel=1e-5)
+
+
+def test_values_over_the_elapsed_step_of_a_time_indexed_model():
+    model = GSAC(
+        "MlpPolicy",
+        "sb3_delayed/UMaze-v0",
+        criterion_origin="episode",
+        policy_kwargs={"net_arch": [8]},
+        seed=2,
+    )
+    observation = np.array([0.5, -0.5, 0.0, 0.0], dtype=np.float32)
+    levels, entropy = maze_stall.own_values(model, observation, 30)
+    timed = np.append(observation, 30 * model._step_scale).astype(np.float32)
+    action, _ = model.predict(timed, deterministic=True)  # the model's own (time-indexed) observation
+    with th.no_grad():
+        expected = model.level_values(th.as_tensor(timed[None]), th.as_tensor(action[None]))[:, 0]
+    np.testing.assert_allclose(levels, expected.numpy(), rtol=1e-5)
+    assert np.isfinite(entropy)
+    margins = [{"policy_levels": " ".join(f"{v:.4g}" for v in levels), "entropy": entropy,
+                "observation": observation}] * 3  # fmt: skip
+    rows = maze_stall.value_rows(model, margins, {"arm": "gsac_episode"})
+    assert [row["states"] for row in rows[1:]] == [f"first 3, n = {n}" for n in maze_stall.ELAPSED_GRID]
+    at_30 = maze_stall.value_rows(model, margins, {})[0]["policy_levels"]
+    assert at_30 == " ".join(f"{v:.4g}" for v in levels)
 
 
 def test_the_criterion_is_gsacs_actor_term():
