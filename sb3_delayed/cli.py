@@ -97,6 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from gymnasium.error import Error as GymError
 
+    from sb3_delayed.compare.sweep import SweepError
     from sb3_delayed.zoo.hyperparams import HyperparameterError
 
     try:
@@ -104,9 +105,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except HyperparameterError as error:
         print(f"sb3-delayed {command}: error: {error}", file=sys.stderr)
         return 2
-    except (ValueError, GymError, ImportError, OSError) as error:
+    except (ValueError, GymError, ImportError, OSError, SweepError) as error:
         # bad input met inside rl_zoo3 or an algorithm (an unknown env id, a refused hyperparameter), a
-        # missing optional package or an unreadable file: one line; SB3_DELAYED_TRACEBACK=1 shows where
+        # missing optional package, an unreadable file, or runs of a sweep that failed (each named, the
+        # others trained): one line; SB3_DELAYED_TRACEBACK=1 shows where
         if os.environ.get("SB3_DELAYED_TRACEBACK"):
             raise
         message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__

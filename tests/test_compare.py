@@ -300,12 +300,12 @@ def test_claim_takeover_has_one_winner(tmp_path: Path):
 
 
 def test_a_changed_entry_is_not_resumed_silently(tmp_path: Path, tiny_conf: Path):
-    from sb3_delayed.compare.sweep import compare
+    from sb3_delayed.compare.sweep import SweepError, compare
 
     kwargs = dict(conf_dir=tiny_conf, eval_freq=100, eval_episodes=1, random_scores=False, report=False,
                   progress=False)  # fmt: skip
     compare(["Pendulum-v1"], ["sac"], [0], [100], tmp_path, **kwargs)
-    with pytest.raises(ValueError, match="another entry"):
+    with pytest.raises(SweepError, match="another entry"):  # the run refuses; any others would go on
         compare(["Pendulum-v1"], ["sac:batch_size=64@sac"], [0], [200], tmp_path, **kwargs)
 
 
@@ -344,3 +344,96 @@ def test_keep_models_keeps_the_model_of_every_checkpoint(tmp_path: Path, tiny_co
     flags = ["--envs", "Pendulum-v1", "--steps", "100"]
     assert compare_parser().parse_args([*flags, "--keep-models"]).keep_models
     assert not compare_parser().parse_args(flags).keep_models
+
+
+def test_a_failed_run_does_not_stop_the_others(tmp_path: Path, tiny_conf: Path, capsys):
+    from sb3_delayed.compare.sweep import SweepError, compare
+
+    kwargs = dict(conf_dir=tiny_conf, eval_freq=100, eval_episodes=1, random_scores=False, report=False,
+                  progress=False)  # fmt: skip
+    # all-zero weights pass the arm parser and fail when the run builds its model
+    arms = ["gsac:delay_weights=[0.0,0.0]@broken", "sac"]
+    with pytest.raises(
+        SweepError, match=r"1 runs failed .*Pendulum-v1/broken/seed_0: .*delay_weights must not be all zero"
+    ):
+        compare(["Pendulum-v1"], arms, [0], [100], tmp_path, **kwargs)
+    assert read_json(tmp_path / "runs" / "Pendulum-v1" / "sac" / "seed_0" / "run.json")["status"] == "done"
+    assert (
+        "delay_weights must not be all zero"
+        in (tmp_path / "runs" / "Pendulum-v1" / "broken" / "seed_0" / "train.log").read_text()
+    )
+    code = cli.main(["compare", "--envs", "Pendulum-v1", "--arms", *arms, "--seeds", "0", "--steps", "100",
+                     "--conf-dir", str(tiny_conf), "--eval-freq", "100", "--results-dir", str(tmp_path),
+                     "--no-report", "--no-random-scores"])  # fmt: skip
+    err = capsys.readouterr().err  # (the progress bar, then one line)
+    assert code == 2 and "Traceback" not in err
+    assert err.splitlines()[-1].startswith("sb3-delayed compare: error: 1 runs failed")
+
+
+def test_random_scores_use_each_envs_entry_kwargs(tmp_path: Path, tiny_conf: Path, monkeypatch):
+    from sb3_delayed.compare import sweep
+
+    made = {}
+
+    def random_policy_score(env_id, n_episodes, env_kwargs=None):
+        made[env_id] = env_kwargs
+        return 0.0
+
+    monkeypatch.setattr(sweep, "random_policy_score", random_policy_score)
+    (tiny_conf / "sac.yml").write_text(TINY + "  env_kwargs:\n    g: 5.0\n")
+    (tiny_conf / "gsac.yml").write_text(TINY + "  env_kwargs:\n    g: 5.0\n  delay: 1\n")
+    sweep.compare(["Pendulum-v1"], ["sac"], [0], [100], tmp_path, conf_dir=tiny_conf, eval_freq=100,
+                  eval_episodes=1, report=False, progress=False,
+                  env_kwargs={"render_mode": None})  # fmt: skip
+    assert made == {"Pendulum-v1": {"g": 5.0, "render_mode": None}}  # the entry's, with the command's
+
+
+def test_a_training_run_keeps_its_claim_fresh_between_evaluations(
+    tmp_path: Path, tiny_conf: Path, monkeypatch
+):
+    from sb3_delayed.compare import runs
+    from sb3_delayed.compare.sweep import compare
+
+    refreshed = []
+    monkeypatch.setattr(runs, "CLAIM_REFRESH_S", 0.0)
+    monkeypatch.setattr(runs, "refresh_claim", lambda root: refreshed.append(root))
+    compare(["Pendulum-v1"], ["sac"], [0], [200], tmp_path, conf_dir=tiny_conf, eval_freq=200,
+            eval_episodes=1, random_scores=False, report=False, progress=False)  # fmt: skip
+    assert len(refreshed) > 100  # at every step here (one evaluation only)
+
+
+def test_ray_asks_a_gpu_for_cuda_runs_and_goes_on_after_a_failed_task(tmp_path: Path, monkeypatch):
+    import types
+
+    from sb3_delayed.compare import sweep
+    from sb3_delayed.compare.runs import Job
+
+    asked, refs = {}, {}
+
+    class Task:
+        def __init__(self, function):
+            self.function = function
+
+        def options(self, num_gpus):
+            def remote(job):
+                asked[job.arm] = num_gpus
+                refs[job.arm] = job
+                return job.arm  # an object ref stands for the task's result
+
+            return types.SimpleNamespace(remote=remote)
+
+    def get(ref):
+        job = refs[ref]
+        if job.arm == "broken":
+            raise RuntimeError("node lost")
+        return {"env_id": job.env_id, "arm": job.arm, "seed": job.seed}
+
+    fake = types.SimpleNamespace(is_initialized=lambda: True, remote=lambda **_: Task, get=get,
+                                 wait=lambda pending, num_returns: (pending[:1], pending[1:]))  # fmt: skip
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    jobs = [Job("Pendulum-v1", arm, 0, 100, str(tmp_path), "sac", device=device)
+            for arm, device in (("broken", "cpu"), ("gpu", "cuda:0"), ("cpu", "cpu"))]  # fmt: skip
+    results = sweep.run_ray(jobs, "auto", progress=False)
+    assert asked == {"broken": 0.0, "gpu": 1.0, "cpu": 0.0}
+    assert [result["arm"] for result in results] == ["broken", "gpu", "cpu"]
+    assert results[0]["failed"] == "RuntimeError: node lost" and "failed" not in results[1]

@@ -12,7 +12,8 @@ one; with ``keep_models`` each checkpoint's model also stays, as ``model_<steps>
   final checkpoint.
 - **Claims**: a run being trained holds ``models/<env>/<arm>/seed_<s>/claim.json`` (created exclusively):
   a second command on the same folder skips it while the holder lives (same host: its process exists;
-  another host: the claim was refreshed within ``CLAIM_STALE_S``), and takes over a dead holder's run.
+  another host: the claim was refreshed within ``CLAIM_STALE_S``; a training run refreshes it every
+  ``CLAIM_REFRESH_S``), and takes over a dead holder's run.
 """
 
 from __future__ import annotations
@@ -46,8 +47,10 @@ from sb3_delayed.compare.storage import (
 
 #: A resumed run reseeds its RNGs with ``seed + RESUME_SEED_STRIDE * n_resumes``.
 RESUME_SEED_STRIDE = 1_000_003
-#: A claim of another host not refreshed for this long (no evaluation) is taken to be dead.
-CLAIM_STALE_S = 3600.0
+#: A claim of another host not refreshed for this long is taken to be dead.
+CLAIM_STALE_S = 1800.0
+#: A training run refreshes its claim at most this often (while it trains; also after each evaluation).
+CLAIM_REFRESH_S = 60.0
 
 
 @dataclass
@@ -280,6 +283,10 @@ def _make_callbacks(job: Job, env_name: str, bookkeeping: dict[str, Any]):
 
     class CheckpointAtRolloutEnd(BaseCallback):
         def _on_step(self) -> bool:
+            # keep the claim fresh however far apart the evaluations are (another host reads its age)
+            if time.monotonic() - bookkeeping["claim_refreshed"] >= CLAIM_REFRESH_S:
+                refresh_claim(bookkeeping["ckpt_root"])
+                bookkeeping["claim_refreshed"] = time.monotonic()
             return True
 
         def _on_rollout_end(self) -> None:
@@ -439,6 +446,7 @@ def _run_claimed_job(job: Job) -> dict[str, Any]:
     bookkeeping = {
         "wall_offset": wall_offset,
         "start": time.monotonic(),
+        "claim_refreshed": time.monotonic(),
         "wall": list(history.wall_time_s),
         "resumes": resumes,
         "ckpt_root": ckpt_dir,

@@ -14,6 +14,7 @@ import csv
 import math
 import sys
 import threading
+import traceback
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -178,9 +179,13 @@ def random_policy_score(
 
 
 def ensure_random_scores(
-    results_dir: Path, env_ids: Sequence[str], n_episodes: int = 10, env_kwargs: dict | None = None
+    results_dir: Path,
+    env_ids: Sequence[str],
+    n_episodes: int = 10,
+    env_kwargs: dict[str, dict[str, Any]] | None = None,
 ) -> None:
-    """Measure the random-policy score of every env missing from ``random_scores.csv``."""
+    """Measure the random-policy score of every env missing from ``random_scores.csv``, each env made with
+    its keyword arguments ``env_kwargs[env_id]`` (those its runs train on)."""
     path = results_dir / "random_scores.csv"
     scores: dict[str, tuple[float, int]] = {}
     if path.is_file():
@@ -191,7 +196,8 @@ def ensure_random_scores(
             }
     missing = [env_id for env_id in env_ids if env_id not in scores]
     for env_id in missing:
-        scores[env_id] = (random_policy_score(env_id, n_episodes, env_kwargs=env_kwargs), n_episodes)
+        kwargs = (env_kwargs or {}).get(env_id)
+        scores[env_id] = (random_policy_score(env_id, n_episodes, env_kwargs=kwargs), n_episodes)
     if missing:
         lines = ["env_id,random_return,episodes"] + [
             f"{env},{ret:.6g},{n}" for env, (ret, n) in sorted(scores.items())
@@ -203,11 +209,16 @@ def ensure_random_scores(
 # Launchers
 # ----------------------------------------------------------------------------------------------
 def run_logged(job: Job) -> dict[str, Any]:
-    """``run_job`` with the run's output appended to ``runs/<env>/<arm>/seed_<s>/train.log``."""
+    """``run_job`` with the run's output (and the traceback of an error) appended to
+    ``runs/<env>/<arm>/seed_<s>/train.log``."""
     log = run_dir(job.results_dir, job.env_id, job.arm, job.seed) / "train.log"
     log.parent.mkdir(parents=True, exist_ok=True)
     with open(log, "a") as handle, contextlib.redirect_stdout(handle), contextlib.redirect_stderr(handle):
-        return run_job(job)
+        try:
+            return run_job(job)
+        except Exception:
+            traceback.print_exc()  # into the log; the sweep names the run and goes on
+            raise
 
 
 def _steps_done(job: Job) -> int:
@@ -270,7 +281,10 @@ def run_local(jobs: Sequence[Job], workers: int, progress: bool = True) -> list[
     with sweep_progress(jobs, "sweep", progress) as run_ended:
         if workers == 1:
             for job in jobs:
-                results.append(run_logged(job))
+                try:
+                    results.append(run_logged(job))
+                except Exception as error:  # the others go on; compare names it at the end
+                    results.append(failure(job, error))
                 run_ended()
         else:
             import multiprocessing
@@ -279,9 +293,27 @@ def run_local(jobs: Sequence[Job], workers: int, progress: bool = True) -> list[
             with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
                 futures = {pool.submit(run_logged, job): job for job in jobs}
                 for future in as_completed(futures):
-                    results.append(future.result())
+                    try:
+                        results.append(future.result())
+                    except Exception as error:  # the others go on; compare names it at the end
+                        results.append(failure(futures[future], error))
                     run_ended()
     return results
+
+
+def failure(job: Job, error: BaseException) -> dict[str, Any]:
+    """The result of a run that raised ``error``: compare goes on with the others and names it at the end
+    (the traceback is in the run's ``train.log``)."""
+    return {
+        "env_id": job.env_id,
+        "arm": job.arm,
+        "seed": job.seed,
+        "failed": f"{type(error).__name__}: {error}",
+    }
+
+
+class SweepError(RuntimeError):
+    """Runs of a sweep failed (each named with its error); the others were trained and reported."""
 
 
 def _publish(job: Job, result: dict[str, Any]) -> None:
@@ -318,14 +350,19 @@ def run_ray(
             include_dashboard=False,
             log_to_driver=False,
         )
+    # a run on a CUDA device asks Ray for a GPU, so that Ray does not put two such runs on one GPU
+    gpus = {job.name: 1.0 if str(job.device).startswith("cuda") else 0.0 for job in jobs}
     remote_job = ray.remote(num_cpus=cpus_per_job, max_retries=2)(run_logged)
-    pending = {remote_job.remote(job): job for job in jobs}
+    pending = {remote_job.options(num_gpus=gpus[job.name]).remote(job): job for job in jobs}
     results: list[dict[str, Any]] = []
     with sweep_progress(jobs, "sweep (ray)", progress) as run_ended:
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             job = pending.pop(done[0])
-            result = ray.get(done[0])
+            try:
+                result = ray.get(done[0])
+            except Exception as error:  # after Ray's retries: the others go on
+                result = failure(job, error)
             _publish(job, result)
             results.append(result)
             run_ended()
@@ -425,7 +462,9 @@ def compare(
             atomic_write_text(log, previous + command + "\n")
     atomic_write_text(results_dir / "arms.txt", "".join(f"{line}\n" for line in notes))
     if random_scores:
-        ensure_random_scores(results_dir, envs, env_kwargs=env_kwargs)
+        # each env as its runs make it: the entry's env_kwargs (the same for every arm), with the command's
+        kwargs_of = {env: dict(next(iter(entries[env].values())).get("env_kwargs") or {}) for env in envs}
+        ensure_random_scores(results_dir, envs, env_kwargs=kwargs_of)
     eval_freq = eval_freq or default_eval_freq(steps)
     options = dict(
         eval_freq=eval_freq,
@@ -437,6 +476,7 @@ def compare(
         n_threads=threads,
     )
     results: list[dict[str, Any]] = []
+    all_results: list[list[dict[str, Any]]] = []
     for stage in sorted(set(int(step) for step in steps)):
         jobs = make_jobs(parsed, envs, seeds, stage, results_dir, entries, **options)
         for job in jobs:
@@ -447,9 +487,11 @@ def compare(
             results = run_ray(todo, ray_address, progress=progress)
         else:
             results = run_local(todo, workers, progress=progress)
+        all_results.append(results)
         claimed = [result for result in results if result.get("claimed")]
         if claimed:
             print(f"{len(claimed)} runs were being trained by another command: left to it", flush=True)
+    failed = [result for stage_results in all_results for result in stage_results if result.get("failed")]
     if report:
         from sb3_delayed.compare.report import make_report
 
@@ -457,6 +499,11 @@ def compare(
         chosen = baseline or next((arm.name for arm in parsed if arm.algo == "sac"), names[0])
         budgets = sorted(set(int(step) for step in steps))
         make_report(results_dir, budgets, arms=names, envs=list(envs), baseline=chosen, command=command)
+    if failed:
+        listed = "; ".join(f"{r['env_id']}/{r['arm']}/seed_{r['seed']}: {r['failed']}" for r in failed)
+        raise SweepError(
+            f"{len(failed)} runs failed (each run's train.log has the traceback; rerun to resume): {listed}"
+        )
     return results
 
 
