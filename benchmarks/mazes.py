@@ -85,6 +85,9 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "sac_g995": ("sac", {"gamma": 0.995}),
     # the smallest geometric discount that prefers the best goal from every contested cell (> 0.9961)
     "sac_g997": ("sac", {"gamma": 0.997}),
+    # the control of gsac_episode_tl: SAC with the long horizon and the time limit ending the episode's task
+    # (a stationary critic: its values cannot know the time left)
+    "sac_g997_tl": ("sac", {"gamma": 0.997, "replay_buffer_kwargs": {"handle_timeout_termination": False}}),
     # the paper's actor (GSAC's default before the maze study); gsac.yml's maze entries are "mass".
     # These arms keep the paper's criterion Phi_1 (GSAC's default when they were run)
     "gsac": ("gsac", {"entropy_scale": "step", "delay_weights": [0.0, 1.0]}),
@@ -132,6 +135,7 @@ ALGO_NAMES = {
     "sac": "SAC",
     "sac_g995": "SAC (gamma 0.995)",
     "sac_g997": "SAC (gamma 0.997)",
+    "sac_g997_tl": "SAC (gamma 0.997, time limit ends it)",
     "gsac": "GSAC (D=1, step)",
     "gsac_mass": "GSAC (D=1, mass)",
     "gsac_mass_n8": "GSAC (D=1, mass, n=8)",
