@@ -71,6 +71,7 @@ from benchmarks.maze_geometry import (  # noqa: E402, F401  (MAZES, contested_ce
     plot_renders,
 )
 from sb3_delayed.compare.arms import parse_arm, read_entry  # noqa: E402
+from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
 from sb3_delayed.evaluation import PerCellEvaluation, evaluate_per_cell  # noqa: E402
 from sb3_delayed.gsac.precision import denormals_flushed  # noqa: E402
@@ -79,6 +80,8 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 #: Arms of the study: the base algorithm (its ``zoo_hyperparams`` entry) and the arguments the arm sets on
 #: top of that entry. ``sac`` and ``gsac`` are the shipped entries; the others are the candidate fixes and
 #: baselines of the maze study (README, "Continuous mazes"), each changing one thing.
+#: ``DelayedDiscount.toward_geometric(0.99, 0.997, 3)``: the weights of the arm ``gsac_toward997``
+TOWARD_997 = DelayedDiscount.toward_geometric(0.99, 0.997, 3)
 ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "sac": ("sac", {}),
     # SAC with the horizon of Phi_1: Phi_1 / mass has mean delay 2 gamma / (1 - gamma) = 198 steps
@@ -125,6 +128,17 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
             "truncated_elapsed_step": "last",
         },
     ),
+    # a criterion that does not rise (TOWARD_997): a decreasing eta within 6% of 0.997^t up to step 200, every
+    # level bootstrapping with gamma 0.99 (stationary, no time index)
+    "gsac_toward997": (
+        "gsac",
+        {
+            "entropy_scale": "mass",
+            "delay": 3,
+            "gammas": [0.99] * 4,
+            "delay_weights": [float(f"{w:.6g}") for w in TOWARD_997.weights],
+        },
+    ),
     # the stationary candidate: a termination enters an absorbing state paying (1 - gamma_0) r per step
     "gsac_absorbing": (
         "gsac",
@@ -143,6 +157,7 @@ ALGO_NAMES = {
     "gsac_w01": "GSAC (D=1, mass, Phi_0 + 0.1 Phi_1)",
     "gsac_episode": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start)",
     "gsac_absorbing": "GSAC (Phi_0 + 0.1 Phi_1, absorbing terminal targets)",
+    "gsac_toward997": "GSAC (D=3, toward gamma 0.997: a decreasing criterion)",
     "gsac_episode_tl": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start, time limit ends it)",
     "gsac_episode_last": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start, truncation at its last step)",
 }
