@@ -100,14 +100,20 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # Phi_0 + 0.1 Phi_1: the far goal from every contested cell (criteria screen) with the current step
     # weighing 10 times more than under Phi_1 (the MuJoCo diagnosis of Ant)
     "gsac_w01": ("gsac", {"entropy_scale": "mass", "delay_weights": [1.0, 0.1]}),
-    # the same criterion counted from the episode start (time-consistent: the elapsed step is observed)
+    # the same criterion counted from the episode start (time-consistent: the elapsed step is observed), the
+    # time limit kept as a truncation (GSAC's behaviour under "episode" when this arm was run)
     "gsac_episode": (
         "gsac",
-        {"entropy_scale": "mass", "delay_weights": [1.0, 0.1], "criterion_origin": "episode"},
+        {
+            "entropy_scale": "mass",
+            "delay_weights": [1.0, 0.1],
+            "criterion_origin": "episode",
+            "replay_buffer_kwargs": {"handle_timeout_termination": True},
+        },
     ),
     # the time-consistent criterion on the finite horizon it is counted over: the time limit ends it (SB3's
-    # replay buffer then stores time-limit truncations as terminations), so no target bootstraps from an
-    # elapsed step the critics never trained on
+    # replay buffer then stores time-limit truncations as terminations; GSAC's behaviour under "episode"
+    # since this arm was measured), so no target bootstraps from an elapsed step the critics never trained on
     "gsac_episode_tl": (
         "gsac",
         {
@@ -126,6 +132,7 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
             "delay_weights": [1.0, 0.1],
             "criterion_origin": "episode",
             "truncated_elapsed_step": "last",
+            "replay_buffer_kwargs": {"handle_timeout_termination": True},
         },
     ),
     # a criterion that does not rise (TOWARD_997): a decreasing eta within 6% of 0.997^t up to step 200, every

@@ -151,8 +151,23 @@ def test_the_buffer_stores_the_elapsed_steps_and_the_final_one():
     np.testing.assert_allclose(buffer.next_observations[:12, 0, -1] / scale, [1, 2, 3, 4] * 3, atol=1e-4)
 
 
+def test_the_time_limit_ends_the_episode_criterion_unless_the_caller_says_otherwise(tmp_path):
+    kwargs = dict(learning_starts=1000, policy_kwargs=NET)
+    episode = GSAC("MlpPolicy", PaidOnceEnv(length=9, time_limit=3), criterion_origin="episode", **kwargs)
+    episode.learn(6)
+    buffer = episode.replay_buffer
+    assert not buffer.handle_timeout_termination and buffer.timeouts[:6, 0].tolist() == [0] * 6
+    assert buffer.dones[:6, 0].tolist() == [0, 0, 1] * 2  # the time limit is a termination
+    episode.save(tmp_path / "episode")
+    assert not GSAC.load(tmp_path / "episode").replay_buffer_kwargs["handle_timeout_termination"]
+    for options in (dict(criterion_origin="state"), dict(criterion_origin="episode", delay=0)):
+        # nothing time-indexed: SB3's handling of time limits, as SAC
+        assert GSAC("MlpPolicy", PaidOnceEnv(), **options, **kwargs).replay_buffer.handle_timeout_termination
+
+
 def test_the_model_stores_a_truncation_at_its_last_step_and_keeps_the_option_on_load(tmp_path):
     kwargs = dict(criterion_origin="episode", learning_starts=1000, policy_kwargs=NET)
+    kwargs["replay_buffer_kwargs"] = dict(handle_timeout_termination=True)  # the caller's choice is kept
     model = GSAC("MlpPolicy", PaidOnceEnv(length=9, time_limit=3), truncated_elapsed_step="last", **kwargs)
     model.learn(6)
     buffer, scale = model.replay_buffer, model._step_scale
@@ -266,6 +281,7 @@ def test_a_rising_criterion_warns_once_on_a_paid_termination(kwargs, warns, recw
     assert len(messages) == (1 if warns else 0)
     if warns:
         assert "criterion_origin='episode'" in messages[0] and "step 88" in messages[0]
+        assert "time limit included" in messages[0]
         assert "may postpone it" in messages[0]
 
 

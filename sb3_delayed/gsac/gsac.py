@@ -95,13 +95,18 @@ class GSAC(SAC):
         new origin, a stationary policy) or ``"episode"``: the criterion is counted from the episode start,
         GSAC adds each environment's elapsed step ``n`` to the observations (``ElapsedStepVecEnv``) and
         the actor maximises the shifted criterion ``DelayedDiscount.shifted(n)`` (time-consistent: the
-        agent keeps the plan it made; exact on a tabular chain, not yet shown to learn: docs/gsac.md).
-        No effect where the criterion is geometric (``delay=0``). ``predict`` on the user's observations
-        then takes the elapsed steps as ``state`` (``evaluate_policy`` passes it on).
-    :param truncated_elapsed_step: Under ``criterion_origin="episode"``, the elapsed step that the final
-        observation of an episode cut by its time limit carries, from which that truncation bootstraps:
-        ``"next"`` (its count ``n + 1``) or ``"last"`` (``n``, the last step's: at a fixed time limit no
-        transition ever starts at ``n + 1``, so the critics are never trained there; docs/gsac.md).
+        agent keeps the plan it made; exact on a tabular chain). The criterion then ends with the episode,
+        its time limit included: time-limit truncations are stored as terminations unless
+        ``replay_buffer_kwargs`` sets ``handle_timeout_termination`` (docs/gsac.md: with the time limit
+        as a truncation the time-indexed values climbed with the elapsed step and the agent did not
+        arrive; with it as the end it did). No effect where the criterion is geometric (``delay=0``).
+        ``predict`` on the user's observations then takes the elapsed steps as ``state``
+        (``evaluate_policy`` passes it on).
+    :param truncated_elapsed_step: Under ``criterion_origin="episode"`` with time-limit truncations kept as
+        truncations (``replay_buffer_kwargs=dict(handle_timeout_termination=True)``), the elapsed step
+        that the final observation of an episode cut by its time limit carries, from which that truncation
+        bootstraps: ``"next"`` (its count ``n + 1``) or ``"last"`` (``n``, the last step's: at a fixed time
+        limit no transition starts at ``n + 1``). Measured not to help (docs/gsac.md).
     :param fast_update: Deprecated, no effect: GSAC has one update (the former fast step).
 
     Why the defaults are what they are, with the measurements: ``docs/gsac.md``.
@@ -209,8 +214,18 @@ class GSAC(SAC):
 
     def _setup_model(self) -> None:
         n_levels = self.delay + 1
+        self.discount = DelayedDiscount(self.gammas, self.delay_weights)
+        # criterion_origin="episode": the policy, critics and buffer see the elapsed step (the user's
+        # observation_space is kept as the model's, so that save/load/set_env check the user's env)
+        self._time_indexed = self.criterion_origin == "episode" and not self.discount.is_time_consistent()
+        buffer_kwargs = dict(self.replay_buffer_kwargs)
+        if self._time_indexed:
+            # the criterion counted from the episode start ends with the episode, time limit included: a
+            # time-limit truncation is stored as a termination unless the caller says otherwise (bootstrapping
+            # there left the time-indexed values unanchored, climbing with the elapsed step: docs/gsac.md)
+            buffer_kwargs.setdefault("handle_timeout_termination", False)
         self.replay_buffer_class, self.replay_buffer_kwargs = level_replay_buffer(
-            self.replay_buffer_class, self.replay_buffer_kwargs, self.n_steps, self.gammas,
+            self.replay_buffer_class, buffer_kwargs, self.n_steps, self.gammas,
             isinstance(self.observation_space, spaces.Dict),
         )  # fmt: skip
         delayed_buffer = issubclass(self.replay_buffer_class or ReplayBuffer, DelayedNStepReplayBuffer)
@@ -220,11 +235,7 @@ class GSAC(SAC):
                 raise ValueError(f"policy_kwargs[{key!r}] is set by GSAC; got {self.policy_kwargs[key]!r}")
         # a copy: the caller's dict may be reused for another model
         self.policy_kwargs = {**self.policy_kwargs, **level_kwargs}
-        self.discount = DelayedDiscount(self.gammas, self.delay_weights)
 
-        # criterion_origin="episode": the policy, critics and buffer see the elapsed step (the user's
-        # observation_space is kept as the model's, so that save/load/set_env check the user's env)
-        self._time_indexed = self.criterion_origin == "episode" and not self.discount.is_time_consistent()
         if self._time_indexed and isinstance(self.env, ElapsedStepVecEnv):  # given the model's own env
             self.env = self.env.venv
             self.observation_space = self.env.observation_space
@@ -523,9 +534,10 @@ class GSAC(SAC):
             )
             warnings.warn(
                 f"GSAC: an episode ended by termination with reward {reward:.4g}, and the criterion rises "
-                f"until step {peak} ({eta[peak] / eta[0]:.3g} times its weight at step 0): {effect}. No "
-                "GSAC option is measured to fix this yet (criterion_origin='episode' and "
-                "terminal_targets='absorbing' did not on the terminating mazes); SAC may serve such a task "
+                f"until step {peak} ({eta[peak] / eta[0]:.3g} times its weight at step 0): {effect}. "
+                "criterion_origin='episode' counts the criterion from the episode start up to its end, time "
+                "limit included: the one GSAC option measured to arrive on the terminating mazes (it plans "
+                "the arrival late, where the criterion weighs it most); otherwise SAC may serve such a task "
                 "better (docs: 'Which criterion for which task').",
                 UserWarning,
                 stacklevel=2,
