@@ -212,6 +212,7 @@ def main(argv: list[str] | None = None) -> None:
     maze_of = {env_id: maze for maze, env_id in MAZES.items()}
     for env_id, arm, seed, checkpoint in newest_checkpoints(args.out, list(maze_of), args.arms, args.seeds):
         model, maze = load_checkpoint_model(checkpoint), maze_of[env_id]
+        th.manual_seed(seed)  # the entropy's samples: the same numbers at every rerun
         steps = int(checkpoint.name.removeprefix("ckpt_"))
         head = {"maze": maze, "arm": arm, "seed": seed, "checkpoint_steps": steps}
         episodes, margins = measure_run(model, MAZES[maze], env_kwargs, args.episodes, head)
