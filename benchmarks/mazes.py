@@ -77,11 +77,14 @@ from sb3_delayed.evaluation import PerCellEvaluation, evaluate_per_cell  # noqa:
 from sb3_delayed.gsac.precision import denormals_flushed  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+#: GSAC's default criterion ``Phi_0 + 0.1 Phi_1`` with the "mass" actor, and it counted from the episode start
+W01 = {"entropy_scale": "mass", "delay_weights": [1.0, 0.1]}
+W01_EPISODE = {**W01, "criterion_origin": "episode"}
+#: ``DelayedDiscount.toward_geometric(0.99, 0.997, 3)``: the weights of the arm ``gsac_toward997``
+TOWARD_997 = DelayedDiscount.toward_geometric(0.99, 0.997, 3)
 #: Arms of the study: the base algorithm (its ``zoo_hyperparams`` entry) and the arguments the arm sets on
 #: top of that entry. ``sac`` and ``gsac`` are the shipped entries; the others are the candidate fixes and
 #: baselines of the maze study (README, "Continuous mazes"), each changing one thing.
-#: ``DelayedDiscount.toward_geometric(0.99, 0.997, 3)``: the weights of the arm ``gsac_toward997``
-TOWARD_997 = DelayedDiscount.toward_geometric(0.99, 0.997, 3)
 ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "sac": ("sac", {}),
     # SAC with the horizon of Phi_1: Phi_1 / mass has mean delay 2 gamma / (1 - gamma) = 198 steps
@@ -99,38 +102,23 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "gsac_n16": ("gsac", {"n_steps": 16, "delay_weights": [0.0, 1.0]}),
     # Phi_0 + 0.1 Phi_1: the far goal from every contested cell (criteria screen) with the current step
     # weighing 10 times more than under Phi_1 (the MuJoCo diagnosis of Ant)
-    "gsac_w01": ("gsac", {"entropy_scale": "mass", "delay_weights": [1.0, 0.1]}),
+    "gsac_w01": ("gsac", W01),
     # the same criterion counted from the episode start (time-consistent: the elapsed step is observed), the
     # time limit kept as a truncation (GSAC's behaviour under "episode" when this arm was run)
-    "gsac_episode": (
-        "gsac",
-        {
-            "entropy_scale": "mass",
-            "delay_weights": [1.0, 0.1],
-            "criterion_origin": "episode",
-            "replay_buffer_kwargs": {"handle_timeout_termination": True},
-        },
-    ),
+    "gsac_episode": ("gsac", {**W01_EPISODE, "replay_buffer_kwargs": {"handle_timeout_termination": True}}),
     # the time-consistent criterion on the finite horizon it is counted over: the time limit ends it (SB3's
     # replay buffer then stores time-limit truncations as terminations; GSAC's behaviour under "episode"
     # since this arm was measured), so no target bootstraps from an elapsed step the critics never trained on
     "gsac_episode_tl": (
         "gsac",
-        {
-            "entropy_scale": "mass",
-            "delay_weights": [1.0, 0.1],
-            "criterion_origin": "episode",
-            "replay_buffer_kwargs": {"handle_timeout_termination": False},
-        },
+        {**W01_EPISODE, "replay_buffer_kwargs": {"handle_timeout_termination": False}},
     ),
     # the time-consistent criterion, a time-limit truncation bootstrapping from its last step's elapsed count
     # (GSAC's truncated_elapsed_step="last"), the time limit staying a truncation
     "gsac_episode_last": (
         "gsac",
         {
-            "entropy_scale": "mass",
-            "delay_weights": [1.0, 0.1],
-            "criterion_origin": "episode",
+            **W01_EPISODE,
             "truncated_elapsed_step": "last",
             "replay_buffer_kwargs": {"handle_timeout_termination": True},
         },
@@ -147,10 +135,7 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
         },
     ),
     # the stationary candidate: a termination enters an absorbing state paying (1 - gamma_0) r per step
-    "gsac_absorbing": (
-        "gsac",
-        {"entropy_scale": "mass", "delay_weights": [1.0, 0.1], "terminal_targets": "absorbing"},
-    ),
+    "gsac_absorbing": ("gsac", {**W01, "terminal_targets": "absorbing"}),
 }
 ALGO_NAMES = {
     "sac": "SAC",
