@@ -476,7 +476,7 @@ def compare(
         n_threads=threads,
     )
     results: list[dict[str, Any]] = []
-    all_results: list[list[dict[str, Any]]] = []
+    failed: list[dict[str, Any]] = []  # runs that raised, every stage
     for stage in sorted(set(int(step) for step in steps)):
         jobs = make_jobs(parsed, envs, seeds, stage, results_dir, entries, **options)
         for job in jobs:
@@ -487,11 +487,10 @@ def compare(
             results = run_ray(todo, ray_address, progress=progress)
         else:
             results = run_local(todo, workers, progress=progress)
-        all_results.append(results)
+        failed += [result for result in results if result.get("failed")]
         claimed = [result for result in results if result.get("claimed")]
         if claimed:
             print(f"{len(claimed)} runs were being trained by another command: left to it", flush=True)
-    failed = [result for stage_results in all_results for result in stage_results if result.get("failed")]
     if report:
         from sb3_delayed.compare.report import make_report
 
