@@ -56,7 +56,7 @@ from benchmarks._common import (  # noqa: E402
     ent_coef_of,
     kept_models,
     level_values,
-    load_checkpoint_model,
+    load_model,
     newest_checkpoints,
     read_json,
 )
@@ -476,7 +476,7 @@ def main(argv: list[str] | None = None) -> None:
         if replay is None or timestep > len(replay["observations"]):
             continue  # a model kept after the newest checkpoint's buffer was read (a run still training)
         label = {"maze": maze_name, "arm": arm, "seed": seed, "timestep": timestep}
-        rows = diagnose_checkpoint(args, env_kwargs, label, load_checkpoint_model(path), replay)
+        rows = diagnose_checkpoint(args, env_kwargs, label, load_model(path), replay)
         for name, columns in (
             ("critic_accuracy", ACCURACY_COLUMNS),
             ("preference", PREFERENCE_COLUMNS),

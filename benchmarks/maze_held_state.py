@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 from benchmarks._common import (  # noqa: E402
     kept_models,
     level_values,
-    load_checkpoint_model,
+    load_model,
     read_json,
     write_commented_csv,
 )
@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     for env_id, arm, seed, step, path in kept_models(
         out_dir, list(maze_of), args.arms or None, args.seeds or None
     ):
-        model, maze = load_checkpoint_model(path), maze_of[env_id]
+        model, maze = load_model(path), maze_of[env_id]
         env = gym.make(MAZES[maze], **env_kwargs)
         goal_rows, arriving = measure(model, env, float(model.gamma))
         env.close()

@@ -50,7 +50,7 @@ from benchmarks._common import (  # noqa: E402
     atomic_save,
     ent_coef_of,
     level_values,
-    load_checkpoint_model,
+    load_model,
     newest_checkpoints,
     read_json,
     write_commented_csv,
@@ -211,7 +211,7 @@ def main(argv: list[str] | None = None) -> None:
     all_episodes, all_margins, all_values, by_arm = [], [], [], {}
     maze_of = {env_id: maze for maze, env_id in MAZES.items()}
     for env_id, arm, seed, checkpoint in newest_checkpoints(args.out, list(maze_of), args.arms, args.seeds):
-        model, maze = load_checkpoint_model(checkpoint), maze_of[env_id]
+        model, maze = load_model(checkpoint), maze_of[env_id]
         th.manual_seed(seed)  # the entropy's samples: the same numbers at every rerun
         steps = int(checkpoint.name.removeprefix("ckpt_"))
         head = {"maze": maze, "arm": arm, "seed": seed, "checkpoint_steps": steps}

@@ -27,20 +27,14 @@ Usage::
 
 The evaluations of several budgets stay side by side (``cells_30000``, ``cells_60000``): a run extended
 beyond a budget keeps that budget's evaluation, and a budget below a run's steps is evaluated from the
-model kept at that checkpoint. One ``--out`` folder holds one env design (``env_kwargs.json``). A folder
-written by earlier versions of this script (``runs/<maze>/<algo>/seed_<s>/grid.npz``, ``budget_<S>/``,
-``models/<maze>/...``) is converted once, when the script first meets it (:func:`convert_legacy`).
+model kept at that checkpoint. One ``--out`` folder holds one env design (``env_kwargs.json``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import shutil
 import sys
 import time
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -53,12 +47,8 @@ if __package__ in (None, ""):
 
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import (  # noqa: E402
-    EvalHistory,
     atomic_save,
     atomic_write_json,
-    checkpoint_root,
-    kept_model_path,
-    load_checkpoint_model,
     read_json,
     run_dir,
 )
@@ -71,6 +61,7 @@ from benchmarks.maze_geometry import (  # noqa: E402, F401  (MAZES, contested_ce
     plot_renders,
 )
 from sb3_delayed.compare.arms import parse_arm, read_entry  # noqa: E402
+from sb3_delayed.compare.models import load_run_model  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
 from sb3_delayed.evaluation import PerCellEvaluation, evaluate_per_cell  # noqa: E402
@@ -230,16 +221,6 @@ def cells_path(out_dir: Path, maze: str, arm: str, seed: int, steps: int) -> Pat
     return run_dir(out_dir, MAZES[maze], arm, seed) / f"cells_{steps}.npz"
 
 
-def model_at(out_dir: Path, maze: str, arm: str, seed: int, steps: int) -> Path | None:
-    """The run's model at exactly ``steps`` as :func:`load_checkpoint_model` reads it: its checkpoint there
-    (a folder), else the model kept at that checkpoint (``model_<steps>.zip``); ``None`` without either."""
-    checkpoint = checkpoint_root(out_dir, MAZES[maze], arm, seed) / f"ckpt_{steps:010d}"
-    if (checkpoint / "model.zip").is_file():
-        return checkpoint
-    kept = kept_model_path(out_dir, MAZES[maze], arm, seed, steps)
-    return kept if kept.is_file() else None
-
-
 def evaluate_run(
     out_dir: Path,
     maze: str,
@@ -255,15 +236,17 @@ def evaluate_run(
     or kept no model there)."""
     grid_path = cells_path(out_dir, maze, arm, seed, steps)
     record = read_json(grid_path.with_suffix(".json")) if grid_path.is_file() else None
-    model_path = model_at(out_dir, maze, arm, seed, steps)
-    if record is not None and not (reevaluate and model_path is not None):
+    if record is not None and not reevaluate:
         return record
-    if model_path is None:
-        print(f"{maze} {arm} seed {seed}: no model at {steps} steps to evaluate", flush=True)
-        return None
+    try:
+        model = load_run_model(out_dir, MAZES[maze], arm, seed, steps)
+    except FileNotFoundError:
+        if record is None:
+            print(f"{maze} {arm} seed {seed}: no model at {steps} steps to evaluate", flush=True)
+        return record
     start = time.perf_counter()
     evaluation = evaluate_per_cell(
-        load_checkpoint_model(model_path),
+        model,
         MAZES[maze],
         episodes_per_cell=episodes,
         seed=1000 + seed,
@@ -296,212 +279,6 @@ def finished_runs(
             (record["seed"], PerCellEvaluation.load(str(grid_path)))
         )
     return runs
-
-
-# ----------------------------------------------------------------------------------------------
-# The layout of earlier versions of this script, converted once
-# ----------------------------------------------------------------------------------------------
-def legacy_runs(out_dir: Path) -> list[tuple[str, str, int]]:
-    """``(maze, arm, seed)`` of every run still in the earlier layout (``runs/<maze>/<arm>/seed_<s>/``,
-    ``models/<maze>/<arm>/seed_<s>[.zip]``)."""
-    found = set()
-    for path in [*out_dir.glob("runs/*/*/seed_*"), *out_dir.glob("models/*/*/seed_*")]:
-        if path.parent.parent.name in MAZES:
-            seed = int(path.name.removeprefix("seed_").removesuffix(".zip"))
-            found.add((path.parent.parent.name, path.parent.name, seed))
-    return sorted(found)
-
-
-def _trained_by_a_live_process(out_dir: Path) -> list[Path]:
-    """The earlier layout's run locks (``running.pid``) whose process is alive."""
-    live = []
-    for lock in out_dir.glob("runs/*/*/seed_*/running.pid"):
-        try:
-            os.kill(int(lock.read_text()), 0)
-            live.append(lock)
-        except (OSError, ValueError):
-            pass
-    return live
-
-
-def legacy_entry(
-    out_dir: Path, arm: str, env_id: str, hyperparams: dict[str, Any] | None, hyperparams_dir: Path
-) -> dict[str, Any] | None:
-    """The compare entry of a converted run: the arm's entry now where the run recorded the same
-    hyperparameters, else the recorded ones (compare then refuses to extend it under this arm's name);
-    ``None`` where none were recorded."""
-    from sb3_delayed.compare.sweep import arm_entries, config_files
-
-    if hyperparams is None:
-        return None
-    env_kwargs = read_json(out_dir / "env_kwargs.json") or {"goal_payment": "once"}  # (as check_env_kwargs)
-    parsed = parse_arm(arm_spec(arm))
-    files = config_files({parsed.algo}, hyperparams_dir, None)
-    entry = json.loads(json.dumps(arm_entries([parsed], env_id, files, env_kwargs)[0][arm], default=str))
-    trained_with = {key: value for key, value in entry.items() if key not in ("n_timesteps", "env_kwargs")}
-    if trained_with == hyperparams:
-        return entry
-    print(f"  {env_id} {arm}: trained with {hyperparams}, not the arm's entry now: not extended by compare")
-    return {**hyperparams, "env_kwargs": env_kwargs}
-
-
-def convert_evaluations(out_dir: Path, maze: str, arm: str, seed: int) -> list[dict[str, Any]]:
-    """Every per-cell evaluation the run holds (``grid.npz`` + ``run.json``, and those of ``budget_<S>/``)
-    as ``cells_<steps>.{npz,json}``, and its ``training.csv``; returns the old records."""
-    old_run = out_dir / "runs" / maze / arm / f"seed_{seed}"
-    records = []
-    for folder in [old_run, *sorted(old_run.glob("budget_*"))]:
-        record = read_json(folder / "run.json")
-        if record is None or not (folder / "grid.npz").is_file():
-            continue
-        grid_path = cells_path(out_dir, maze, arm, seed, int(record["steps"]))
-        atomic_save(grid_path, lambda path, source=folder / "grid.npz": shutil.copyfile(source, path))
-        atomic_write_json(
-            grid_path.with_suffix(".json"),
-            {"maze": maze, "env_id": MAZES[maze], "arm": arm, "seed": seed, "steps": int(record["steps"]),
-             "episodes_per_cell": record.get("episodes_per_cell"), "eval_wall_s": record.get("eval_wall_s"),
-             "env_kwargs": record.get("env_kwargs", {}), "earlier_run_json": record},
-        )  # fmt: skip
-        records.append(record)
-    if (old_run / "training.csv").is_file():
-        target = run_dir(out_dir, MAZES[maze], arm, seed) / "training.csv"
-        atomic_save(target, lambda path: shutil.copyfile(old_run / "training.csv", path))
-    return records
-
-
-def saved_model_steps(path: Path) -> int:
-    """The ``num_timesteps`` a saved SB3 model records (read from the zip; the model is not built)."""
-    with zipfile.ZipFile(path) as archive:
-        return int(json.loads(archive.read("data"))["num_timesteps"])
-
-
-def convert_models(out_dir: Path, maze: str, arm: str, seed: int) -> None:
-    """Move the run's step models (``step_<n>.zip``) to compare's ``model_<steps>.zip``."""
-    for path in (out_dir / "models" / maze / arm / f"seed_{seed}").glob("step_*.zip"):
-        target = kept_model_path(out_dir, MAZES[maze], arm, seed, int(path.stem.removeprefix("step_")))
-        target.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(path, target)
-
-
-def resume_point(
-    out_dir: Path, maze: str, arm: str, seed: int, records: list[dict[str, Any]]
-) -> dict[str, Any] | None:
-    """Where a converted run goes on from: the steps, the model there, the training time and the
-    hyperparameters, from ``trained.json`` (else the newest ``run.json``: a finished run) or, when newer,
-    ``progress.json`` (a run killed while training). The model is the step model saved at those steps, as
-    compare's checkpoints hold it (before that step's gradient update), else the final ``seed_<s>.zip``
-    (saved after it). ``None`` without that model or ``replay_buffer.pkl``."""
-    old_models = out_dir / "models" / maze / arm / f"seed_{seed}"
-    trained = read_json(old_models / "trained.json") or max(records, key=lambda r: r["steps"], default={})
-    progress = read_json(old_models / "progress.json") or {}
-    source = progress if progress.get("steps", 0) > trained.get("steps", 0) else trained
-    steps = int(source.get("steps", 0))
-    kept = kept_model_path(out_dir, MAZES[maze], arm, seed, steps)
-    model = kept if kept.is_file() or source is progress else old_models.with_suffix(".zip")
-    if not steps or not model.is_file() or not (old_models / "replay_buffer.pkl").is_file():
-        return None
-    known = [record["hyperparams"] for record in [source, *records] if record.get("hyperparams") is not None]
-    return {"steps": steps, "model": model, "wall_s": float(source.get("train_wall_s") or 0.0),
-            "hyperparams": known[0] if known else None, "done": source is trained}  # fmt: skip
-
-
-def write_legacy_checkpoint(out_dir: Path, maze: str, arm: str, seed: int, point: dict[str, Any]) -> bool:
-    """compare's checkpoint ``ckpt_<steps>/`` of a resume point (model, ``replay_buffer.npz`` from the
-    earlier ``replay_buffer.pkl``, ``state.json`` with an empty evaluation history); False, and nothing
-    written, unless the model and the buffer hold the point's steps."""
-    from stable_baselines3.common.save_util import load_from_pkl
-
-    from sb3_delayed.compare.runs import write_checkpoint
-
-    steps = point["steps"]
-    model = arm_class(arm).load(point["model"], device="cpu")
-    buffer = load_from_pkl(out_dir / "models" / maze / arm / f"seed_{seed}" / "replay_buffer.pkl")
-    held = buffer.buffer_size if buffer.full else buffer.pos
-    if model.num_timesteps != steps or held != min(steps, buffer.buffer_size):
-        print(
-            f"  {maze} {arm} seed {seed}: model at {model.num_timesteps} steps, {held} stored: no checkpoint"
-        )
-        return False
-    model.replay_buffer = buffer
-    state = {"timesteps": steps, "evaluations": EvalHistory().to_dict(), "wall_time_s": point["wall_s"],
-             "resumes": 0}  # fmt: skip
-    write_checkpoint(checkpoint_root(out_dir, MAZES[maze], arm, seed), model, MAZES[maze], state)
-    return True
-
-
-def write_legacy_run(
-    out_dir: Path, maze: str, arm: str, seed: int, point: dict[str, Any], hyperparams_dir: Path
-) -> None:
-    """compare's ``run.json`` of a converted run (it reached the point's steps, with the entry it was trained
-    with) and its evaluation history, empty."""
-    env_id, new_run = MAZES[maze], run_dir(out_dir, MAZES[maze], arm, seed)
-    info = {"env_id": env_id, "arm": arm, "algo": ARMS[arm][0], "seed": seed, "seeds_used": [seed],
-            "timesteps": point["steps"], "target_timesteps": point["steps"], "resumes": 0,
-            "wall_time_s": point["wall_s"], "status": "done" if point["done"] else "partial",
-            "converted": "from an earlier layout of benchmarks/mazes.py, history from here on"}  # fmt: skip
-    entry = legacy_entry(out_dir, arm, env_id, point["hyperparams"], hyperparams_dir)
-    if entry is not None:
-        info["entry"] = entry
-    EvalHistory().save_csv(new_run / "evaluations.csv")
-    atomic_write_json(new_run / "run.json", info)
-
-
-def convert_run(out_dir: Path, maze: str, arm: str, seed: int, hyperparams_dir: Path) -> None:
-    """One run of the earlier layout in compare's (:func:`convert_legacy`); its old files are removed once
-    the new ones are written."""
-    records = convert_evaluations(out_dir, maze, arm, seed)
-    convert_models(out_dir, maze, arm, seed)
-    point = resume_point(out_dir, maze, arm, seed, records)
-    if point is not None and write_legacy_checkpoint(out_dir, maze, arm, seed, point):
-        write_legacy_run(out_dir, maze, arm, seed, point, hyperparams_dir)
-    elif records:  # no checkpoint to go on from: done at its newest evaluated budget, as it was
-        newest = max(records, key=lambda record: record["steps"])
-        point = {"steps": int(newest["steps"]), "wall_s": float(newest.get("train_wall_s") or 0.0),
-                 "hyperparams": newest.get("hyperparams"), "done": True}  # fmt: skip
-        write_legacy_run(out_dir, maze, arm, seed, point, hyperparams_dir)
-    final = out_dir / "models" / maze / arm / f"seed_{seed}.zip"
-    if final.is_file():  # kept where no step model of its steps is
-        kept = kept_model_path(out_dir, MAZES[maze], arm, seed, saved_model_steps(final))
-        os.replace(final, kept) if not kept.is_file() else final.unlink()
-    shutil.rmtree(out_dir / "runs" / maze / arm / f"seed_{seed}", ignore_errors=True)
-    shutil.rmtree(out_dir / "models" / maze / arm / f"seed_{seed}", ignore_errors=True)
-
-
-def convert_legacy(out_dir: Path, hyperparams_dir: Path = REPO_ROOT / "zoo_hyperparams") -> int:
-    """
-    Convert a results folder of earlier versions of this script to compare's layout, once; returns the
-    number of runs converted. Per run (``runs/<maze>/<arm>/seed_<s>/`` and ``models/<maze>/...``):
-
-    - every per-cell evaluation (``grid.npz`` + ``run.json``, and those kept in ``budget_<S>/``) ->
-      ``runs/<env>/<arm>/seed_<s>/cells_<S>.{npz,json}`` (the old ``run.json`` inside the record), and
-      ``training.csv`` beside them;
-    - the step models ``step_<n>.zip`` and the final model -> ``models/<env>/<arm>/seed_<s>/model_<n>.zip``;
-    - where the final model (or the newer checkpoint of a run killed while training) and its replay buffer
-      exist: compare's checkpoint ``ckpt_<steps>/`` and a ``run.json`` saying the run reached those steps,
-      so compare extends it to a larger budget instead of training it again. Its evaluation history
-      (``evaluations.csv``) starts empty, at the converted step: the learning curve of an extended run
-      begins there;
-    - a run evaluated without the models to go on from (a folder copied without ``models/``) gets a
-      ``run.json`` saying it reached its newest evaluated budget, so a command at that budget leaves it
-      alone; a larger budget trains it again from the start, its evaluations kept.
-
-    The old files of a run are removed only after its new ones are written; a folder a live process of the
-    earlier script is still training (its ``running.pid``) is refused.
-    """
-    live = _trained_by_a_live_process(out_dir)
-    if live:
-        raise RuntimeError(
-            f"{out_dir}: runs are being trained by the earlier script ({live[0]}): convert later"
-        )
-    runs = legacy_runs(out_dir)
-    for maze, arm, seed in runs:
-        convert_run(out_dir, maze, arm, seed, hyperparams_dir)
-    for top in ("runs", "models"):
-        for maze in MAZES:
-            for folder in sorted((out_dir / top / maze).glob("**/"), reverse=True):
-                if not any(folder.iterdir()):
-                    folder.rmdir()
-    return len(runs)
 
 
 def draw_geometry(args: argparse.Namespace) -> None:
@@ -575,9 +352,6 @@ def main(argv: list[str] | None = None) -> None:
     start = time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)
     env_kwargs = check_env_kwargs(args.out, {"goal_payment": args.goal_payment})
-    if legacy_runs(args.out):
-        print(f"{args.out} holds runs in the layout of an earlier version of this script: converting them")
-        convert_legacy(args.out, args.hyperparams_dir)
     if not args.summary_only:
         draw_geometry(args)
         train(args, env_kwargs, command)

@@ -339,6 +339,19 @@ def test_keep_models_keeps_the_model_of_every_checkpoint(tmp_path: Path, tiny_co
     assert [path.relative_to(root).as_posix() for path in root.rglob("replay_buffer*")] == [
         "ckpt_0000000300/replay_buffer.npz"
     ]
+    # the readers of sb3_delayed.compare.models: newest checkpoints, kept models, a run's model by steps
+    from sb3_delayed.compare.models import kept_models, load_model, load_run_model, newest_checkpoints
+
+    assert [row[:3] for row in newest_checkpoints(tmp_path / "kept")] == [("Pendulum-v1", "sac", 0)]
+    assert list(newest_checkpoints(tmp_path / "kept", arms=["gsac"])) == []
+    assert [row[3] for row in kept_models(tmp_path / "kept", seeds=[0])] == [100, 200, 300]
+    assert isinstance(load_model(root / "ckpt_0000000300"), SAC)
+    for steps, expected in ((None, 300), (300, 300), (200, 200)):
+        assert load_run_model(tmp_path / "kept", "Pendulum-v1", "sac", 0, steps).num_timesteps == expected
+    with pytest.raises(FileNotFoundError, match="at 150 steps"):
+        load_run_model(tmp_path / "kept", "Pendulum-v1", "sac", 0, 150)
+    with pytest.raises(FileNotFoundError, match="no checkpoint of Pendulum-v1 / gsac / seed 0"):
+        load_run_model(tmp_path / "kept", "Pendulum-v1", "gsac", 0)
     compare(["Pendulum-v1"], ["sac"], [0], [100], tmp_path / "plain", **kwargs)
     assert not list(checkpoint_root(tmp_path / "plain", "Pendulum-v1", "sac", 0).glob("model_*"))
     flags = ["--envs", "Pendulum-v1", "--steps", "100"]

@@ -9,7 +9,7 @@ import pytest
 import torch as th
 
 from benchmarks import maze_held_state
-from benchmarks._common import kept_model_path
+from benchmarks._common import kept_model_path, run_dir
 from sb3_delayed import GSAC
 
 
@@ -28,6 +28,9 @@ def test_held_state_values_of_tiny_checkpoints(tmp_path, criterion_origin):
         path = kept_model_path(tmp_path, "sb3_delayed/UMaze-v0", "gsac_w01", 0, steps)
         path.parent.mkdir(parents=True, exist_ok=True)
         model.save(path)
+    run_json = run_dir(tmp_path, "sb3_delayed/UMaze-v0", "gsac_w01", 0) / "run.json"
+    run_json.parent.mkdir(parents=True)
+    run_json.write_text(json.dumps({"algo": "gsac"}))  # the algorithm the models are loaded with
     (tmp_path / "env_kwargs.json").write_text(json.dumps({"goal_payment": "once"}))
     maze_held_state.main(["--out", str(tmp_path)])
 

@@ -8,7 +8,7 @@ import pytest
 import torch as th
 
 from benchmarks import maze_stall
-from benchmarks._common import checkpoint_root
+from benchmarks._common import checkpoint_root, run_dir
 from sb3_delayed import GSAC
 
 
@@ -29,6 +29,9 @@ def test_stall_measurements_of_a_tiny_model(tmp_path):
         (run / f"ckpt_{steps:010d}").mkdir(parents=True)
         model.save(run / f"ckpt_{steps:010d}" / "model.zip")
         (run / f"ckpt_{steps:010d}" / "state.json").write_text(json.dumps({"timesteps": steps}))
+    run_json = run_dir(tmp_path, "sb3_delayed/UMaze-v0", "gsac_w01", 0) / "run.json"
+    run_json.parent.mkdir(parents=True)
+    run_json.write_text(json.dumps({"algo": "gsac"}))  # the algorithm the models are loaded with
     (tmp_path / "env_kwargs.json").write_text(json.dumps({"goal_payment": "once"}))
     maze_stall.main(["--out", str(tmp_path), "--episodes", "1"])
 

@@ -1,16 +1,13 @@
 """benchmarks/mazes.py on compare: the arms as arm specs, the per-cell evaluation once per budget, the
-summary of either budget, and the conversion of a folder in the script's earlier layout."""
+summary of either budget."""
 
 import csv
 import json
-import os
 import sys
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
-from stable_baselines3.common.save_util import load_from_pkl
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -167,123 +164,3 @@ def test_comparison_with_the_defaults_matches_scipy():
     rows = maze_summary.comparison_rows(runs, cells, reference="gsac_w01", n_resamples=2000)
     assert [r["algo"] for r in rows] == ["sac_g997", "gsac_mass"] and rows[1]["difference"] == 0.0
     assert rows[0]["mann_whitney_p"] == pytest.approx(row["mann_whitney_p"])
-
-
-# ----------------------------------------------------------------------------------------------
-# Conversion of the earlier layout
-# ----------------------------------------------------------------------------------------------
-#: gsac_mass's hyperparameters as the earlier script recorded them: the zoo entry without n_timesteps, and
-#: the arm's overrides
-GSAC_MASS = {"policy": "MlpPolicy", "learning_starts": 1000, "delay": 1, "gammas": [0.99, 0.99],
-             "entropy_scale": "mass", "delay_weights": [0.0, 1.0]}  # fmt: skip
-EVERY_STEP = {"goal_payment": "every_step"}
-
-
-def legacy_folder(out: Path) -> dict[str, PerCellEvaluation]:
-    """A results folder as the earlier script left it: UMaze gsac_mass seed 0 trained to 200 steps (step
-    models at 100 and 200, the final model and replay buffer, ``trained.json``), evaluated at 200 with its
-    100-step evaluation kept in ``budget_100/``; UMaze sac seed 1 evaluated at 200, without models."""
-    env_id = UMAZE
-    model = GSAC(
-        "MlpPolicy",
-        gym.make(env_id, **EVERY_STEP),
-        seed=0,
-        **{k: v for k, v in GSAC_MASS.items() if k != "policy"},
-    )
-    old_models = out / "models" / "UMaze" / "gsac_mass" / "seed_0"
-    old_models.mkdir(parents=True)
-    model.learn(100)
-    model.save(old_models / "step_100.zip")
-    model.learn(100, reset_num_timesteps=False)
-    model.save(old_models / "step_200.zip")
-    model.save(old_models.with_suffix(".zip"))
-    model.save_replay_buffer(old_models / "replay_buffer.pkl")
-    (old_models / "trained.json").write_text(json.dumps({"steps": 200, "train_wall_s": 1.5}))
-    grids = {}
-    for steps, seed, arm, folder in ((200, 0, "gsac_mass", ""), (100, 0, "gsac_mass", "budget_100"),
-                                     (200, 1, "sac", "")):  # fmt: skip
-        grid = evaluate_per_cell(model, env_id, 1, seed=steps + seed, env_kwargs=EVERY_STEP)
-        grid.goal_share["best"][np.isfinite(grid.goal_share["best"])] = steps / 1000 + seed / 10
-        grids[f"{arm}_{seed}_{steps}"] = grid
-        path = out / "runs" / "UMaze" / arm / f"seed_{seed}" / folder
-        path.mkdir(parents=True, exist_ok=True)
-        grid.save(str(path / "grid.npz"))
-        hyperparams = GSAC_MASS if arm == "gsac_mass" else {"policy": "MlpPolicy", "learning_starts": 1000}
-        record = {"maze": "UMaze", "env_id": env_id, "algo": arm, "seed": seed, "steps": steps,
-                  "episodes_per_cell": 1, "hyperparams": hyperparams, "env_kwargs": EVERY_STEP,
-                  "train_wall_s": 1.5, "eval_wall_s": 0.5}  # fmt: skip
-        (path / "run.json").write_text(json.dumps(record))
-    (out / "runs" / "UMaze" / "gsac_mass" / "seed_0" / "training.csv").write_text("timestep,ent_coef\n")
-    (out / "env_kwargs.json").write_text(json.dumps(EVERY_STEP))
-    return grids
-
-
-def test_a_legacy_folder_is_converted_summarised_and_extended(tmp_path, capsys):
-    grids = legacy_folder(tmp_path)
-    buffer_200 = load_from_pkl(tmp_path / "models" / "UMaze" / "gsac_mass" / "seed_0" / "replay_buffer.pkl")
-    lock = tmp_path / "runs" / "UMaze" / "gsac_mass" / "seed_0" / "running.pid"
-    lock.write_text(str(os.getpid()))  # the earlier script is still training there: not converted
-    with pytest.raises(RuntimeError, match="convert later"):
-        mazes.convert_legacy(tmp_path)
-    lock.unlink()
-    arguments = ["--out", str(tmp_path), "--goal-payment", "every_step", "--mazes", "UMaze", "--seeds", "0"]
-    arguments += ["--algos", "gsac_mass", "--episodes-per-cell", "1", "--checkpoint-every", "100"]
-    mazes.main(arguments + ["--summary-only", "--steps", "200"])
-    assert "converting them" in capsys.readouterr().out
-    assert not (tmp_path / "runs" / "UMaze").exists() and not (tmp_path / "models" / "UMaze").exists()
-    assert mazes.legacy_runs(tmp_path) == []
-    folder, models = (
-        run_dir(tmp_path, UMAZE, "gsac_mass", 0),
-        checkpoint_root(tmp_path, UMAZE, "gsac_mass", 0),
-    )
-    assert sorted(path.name for path in folder.iterdir()) == [
-        "cells_100.json", "cells_100.npz", "cells_200.json", "cells_200.npz", "evaluations.csv", "run.json",
-        "training.csv",
-    ]  # fmt: skip
-    assert sorted(path.name for path in models.iterdir()) == [
-        "ckpt_0000000200", "model_0000000100.zip", "model_0000000200.zip"
-    ]  # fmt: skip
-    assert sorted(p.name for p in (models / "ckpt_0000000200").iterdir()) == [
-        "model.zip", "replay_buffer.npz", "state.json"
-    ]  # fmt: skip
-    state = read_json(models / "ckpt_0000000200" / "state.json")
-    assert state["timesteps"] == 200 and state["evaluations"]["timesteps"] == []
-    info = read_json(folder / "run.json")
-    assert info["timesteps"] == 200 and info["status"] == "done" and info["algo"] == "gsac"
-    assert info["entry"]["env_kwargs"] == EVERY_STEP and info["entry"]["delay_weights"] == [0.0, 1.0]
-    # the run without models keeps its evaluation, done at its budget: a command at that budget trains nothing
-    sac = run_dir(tmp_path, UMAZE, "sac", 1)
-    assert sorted(path.name for path in sac.iterdir()) == [
-        "cells_200.json", "cells_200.npz", "evaluations.csv", "run.json"
-    ]  # fmt: skip
-    assert read_json(sac / "cells_200.json")["earlier_run_json"]["train_wall_s"] == 1.5
-    assert read_json(sac / "run.json")["timesteps"] == 200 and read_json(sac / "run.json")["status"] == "done"
-    sac_arguments = ["--out", str(tmp_path), "--goal-payment", "every_step", "--mazes", "UMaze"]
-    mazes.main(
-        sac_arguments + ["--seeds", "1", "--algos", "sac", "--steps", "200", "--checkpoint-every", "100"]
-    )
-    assert not checkpoint_root(tmp_path, UMAZE, "sac", 1).exists()
-
-    # the summaries read the converted evaluations of either budget
-    for steps in (100, 200):
-        mazes.main(arguments[:2] + ["--goal-payment", "every_step", "--summary-only", "--steps", str(steps)])
-        rows = read_csv(tmp_path / "per_cell.csv")
-        expected = [("gsac_mass", "0", grids[f"gsac_mass_0_{steps}"])]
-        if steps == 200:
-            expected.append(("sac", "1", grids["sac_1_200"]))
-        assert sorted({(row["algo"], row["seed"]) for row in rows}) == [(a, s) for a, s, _ in expected]
-        for arm, seed, grid in expected:
-            shares = [float(r["best_share"]) for r in rows if (r["algo"], r["seed"]) == (arm, seed)]
-            assert shares == pytest.approx(grid.goal_share["best"][np.isfinite(grid.mean_return)], abs=1e-4)
-
-    # a larger budget: compare goes on from the converted checkpoint
-    mazes.main(arguments + ["--steps", "300"])
-    info = read_json(folder / "run.json")
-    assert info["timesteps"] == 300 and info["resumes"] == 1
-    assert EvalHistory.load_csv(folder / "evaluations.csv").timesteps == [300]  # from the converted step on
-    model = GSAC.load(kept_model_path(tmp_path, UMAZE, "gsac_mass", 0, 300))
-    assert model.num_timesteps == 300 and (folder / "cells_300.npz").is_file()
-    with np.load(models / "ckpt_0000000300" / "replay_buffer.npz") as data:
-        assert int(data["pos"]) == 300
-        np.testing.assert_array_equal(data["array:observations"][:200], buffer_200.observations[:200])
-        assert data["array:dones"][199, 0] == 1  # the converted episode ended as a truncation
