@@ -176,15 +176,6 @@ def arm_spec(arm: str) -> str:
     return spec
 
 
-def arm_class(arm: str):
-    """SAC or GSAC, the algorithm an arm trains."""
-    from stable_baselines3 import SAC
-
-    from sb3_delayed import GSAC
-
-    return SAC if ARMS[arm][0] == "sac" else GSAC
-
-
 # ----------------------------------------------------------------------------------------------
 # Stage 2: training (compare), then the per-cell evaluation at the budget
 # ----------------------------------------------------------------------------------------------
