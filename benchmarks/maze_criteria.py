@@ -1,4 +1,5 @@
-"""Which goal each candidate criterion prefers from the contested cells of the every-step mazes.
+"""Which goal each candidate criterion prefers from the contested cells of the every-step mazes (and when it
+plans to arrive on the terminating ones).
 
 A screen that needs no training: from a maze study's ``geometry.csv`` (the scripted controller's arrival
 steps at both goals from every cell), the value of going to each goal under a criterion ``w(t)`` is the
@@ -15,7 +16,16 @@ this much in the actor's objective; SAC at 0.99: 0.01), ``peak_over_present = ma
 decreasing, time-consistent weighting; above 1 the current step counts less than a later one), the
 step of that peak, and the mean delay ``sum_t t w(t) / sum_t w(t)`` (the horizon).
 
+On the terminating mazes (the folder's ``env_kwargs.json`` says ``goal_payment="once_terminal"``) a goal
+pays once, on arrival, and ends the episode, so the value of a goal is one weight: the criterion counted
+from the episode start (``criterion_origin="episode"``, the time limit ending it) can time its arrival, and
+enters at ``argmax_{t_goal <= t <= T} w(t - 1)`` (``T`` the time limit), worth that weight times the goal's
+reward: ``margin`` and the planned ``arrival_best`` / ``arrival_deceptive`` steps are those of that plan.
+``margin_asap`` is the margin of arriving as soon as possible, the plan of a non-increasing criterion (a
+stationary agent under a rising one postpones at every step instead: it has no plan).
+
     python benchmarks/maze_criteria.py --out results/mazes_every_step_50k
+    python benchmarks/maze_criteria.py --out results/mazes_once_terminal_100k
 
 Writes ``criteria_margins.csv`` (one row per contested cell and criterion) and ``criteria_shape.csv``
 (one row per criterion: its shape and how many contested cells prefer the best goal) next to
@@ -35,10 +45,11 @@ if __package__ in (None, ""):
     sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _here]
     sys.path.insert(0, str(_here.parent))
 
+import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
-from benchmarks._common import write_commented_csv  # noqa: E402
-from benchmarks.maze_geometry import contested_geometry  # noqa: E402
+from benchmarks._common import read_json, write_commented_csv  # noqa: E402
+from benchmarks.maze_geometry import MAZES, contested_geometry  # noqa: E402
 from sb3_delayed import DelayedDiscount  # noqa: E402
 
 #: reward per step of the deceptive goal relative to the best goal's (the mazes' design)
@@ -63,6 +74,25 @@ def margin(discount: DelayedDiscount, steps_to_best: int, steps_to_deceptive: in
     return float(tail[steps_to_best - 1] / (DECEPTIVE_REWARD * tail[steps_to_deceptive - 1]) - 1.0)
 
 
+def terminal_plan(discount: DelayedDiscount, steps_to_goal: int, time_limit: int) -> tuple[int, float]:
+    """The arrival step of the episode criterion's plan for a goal paid once on arrival (the step whose
+    weight is largest among those it can arrive at before the time limit) and that weight."""
+    eta = discount.eta(time_limit)
+    step = steps_to_goal + int(np.argmax(eta[steps_to_goal - 1 :]))
+    return step, float(eta[step - 1])
+
+
+def terminal_row(discount: DelayedDiscount, steps_to_best: int, steps_to_deceptive: int, limit: int) -> dict:
+    """Margins and planned arrivals of a criterion for goals paid once on arrival (see the module's doc)."""
+    (arrival_best, best), (arrival_deceptive, deceptive) = (
+        terminal_plan(discount, steps, limit) for steps in (steps_to_best, steps_to_deceptive)
+    )
+    eta = discount.eta(limit)
+    asap = eta[steps_to_best - 1] / (DECEPTIVE_REWARD * eta[steps_to_deceptive - 1]) - 1.0
+    return {"margin": round(best / (DECEPTIVE_REWARD * deceptive) - 1.0, 4), "arrival_best": arrival_best,
+            "arrival_deceptive": arrival_deceptive, "margin_asap": round(float(asap), 4)}  # fmt: skip
+
+
 def shape(discount: DelayedDiscount) -> dict[str, float]:
     """The present weight, the hump (peak over present weight, peak step) and the mean delay of ``w(t)``."""
     eta = discount.eta(HORIZON)
@@ -82,15 +112,19 @@ def main(argv: list[str] | None = None) -> list[dict[str, object]]:
     out = Path(args.out)
     if not (out / "geometry.csv").is_file():
         raise FileNotFoundError(f"{out / 'geometry.csv'} not found: run benchmarks/mazes.py there first")
+    terminating = (read_json(out / "env_kwargs.json") or {}).get("goal_payment") == "once_terminal"
     rows = []
     for row in contested_geometry(out):
         steps = int(row["steps_to_best"]), int(row["steps_to_deceptive"])
+        limit = gym.spec(MAZES[row["maze"]]).max_episode_steps
         for name, discount in criteria().items():
-            value = margin(discount, *steps)
-            prefers = "best" if value >= 0 else "deceptive"
+            values = (
+                terminal_row(discount, *steps, limit) if terminating else {"margin": margin(discount, *steps)}
+            )
             rows.append({"maze": row["maze"], "row": row["row"], "col": row["col"],
                          "steps_to_best": steps[0], "steps_to_deceptive": steps[1], "criterion": name,
-                         "margin": round(value, 4), "prefers": prefers})  # fmt: skip
+                         **values, "margin": round(values["margin"], 4),
+                         "prefers": "best" if values["margin"] >= 0 else "deceptive"})  # fmt: skip
     command = f"python benchmarks/maze_criteria.py {shlex.join(sys.argv[1:] if argv is None else argv)}"
     write_commented_csv(out / "criteria_margins.csv", rows, list(rows[0]), command)
     shapes = []
@@ -100,6 +134,10 @@ def main(argv: list[str] | None = None) -> list[dict[str, object]]:
         shapes.append({"criterion": name, **shape(discount), "contested_cells": len(margins),
                        "prefer_best": best, "min_margin": min(r["margin"] for r in margins)})  # fmt: skip
         values = ", ".join(f"{r['margin']:+.3f}" for r in margins)
+        if terminating:  # (the episode criterion's plan)
+            values += "; arrival planned at the best goal: " + " ".join(
+                f"{r['arrival_best']}" for r in margins
+            )
         print(f"{name:<36} best goal from {best} of {len(margins)} contested cells: {values}")
     write_commented_csv(out / "criteria_shape.csv", shapes, list(shapes[0]), command)
     print(f"wrote {os.path.join(args.out, 'criteria_margins.csv')} and criteria_shape.csv")

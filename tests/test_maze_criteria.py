@@ -71,3 +71,28 @@ def test_criteria_shapes(tmp_path):
     assert 1.0 < humps[0] < humps[1] < humps[2] < float(phi["peak_over_present"])
     assert all(row["contested_cells"] == "2" for row in shapes.values())
     assert shapes["gamma 0.997"]["prefer_best"] == "2" and shapes["gamma 0.99"]["prefer_best"] == "0"
+
+
+def test_terminating_goals_one_weight_at_the_planned_arrival(tmp_path):
+    (tmp_path / "geometry.csv").write_text(GEOMETRY)
+    (tmp_path / "env_kwargs.json").write_text('{"goal_payment": "once_terminal"}')
+    rows = maze_criteria.main(["--out", str(tmp_path)])
+
+    def value(criterion, col):
+        (row,) = [r for r in rows if r["criterion"] == criterion and r["col"] == col]
+        return row
+
+    # geometric (decreasing): arrive as soon as possible, margin g^(t_best - t_deceptive) / 0.8 - 1
+    for gamma in (0.99, 0.997):
+        row = value(f"gamma {gamma}", "2")
+        assert (row["arrival_best"], row["arrival_deceptive"]) == (64, 7)
+        assert row["margin"] == pytest.approx(gamma ** (64 - 7) / 0.8 - 1, abs=1e-4)
+        assert row["margin_asap"] == pytest.approx(row["margin"], abs=1e-4)
+    # Phi_0 + 0.1 Phi_1 = (1 + 0.1 (t + 1)) 0.99^t peaks at t = 88 and 89 (equal weights): both goals are
+    # entered on arrival step 89 or 90, within the time limit of 100, and only the rewards differ
+    row = value("Phi_0 + 0.1 Phi_1 (0.99, 0.99)", "2")
+    assert row["arrival_best"] == row["arrival_deceptive"] in (89, 90)
+    assert row["margin"] == pytest.approx(1 / 0.8 - 1, abs=1e-4)
+    weight = lambda t: (1 + 0.1 * (t + 1)) * 0.99**t  # noqa: E731
+    assert row["margin_asap"] == pytest.approx(weight(63) / (0.8 * weight(6)) - 1, abs=1e-4)
+    assert weight(88) == pytest.approx(weight(89)) and weight(89) > max(weight(87), weight(90))
