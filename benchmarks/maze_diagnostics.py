@@ -18,12 +18,16 @@ measurements:
    along the scripted expert's best-goal action exceeds the one along its deceptive-goal action);
    whether the policy's mean action does; and the goal the deterministic policy reaches.
 3. **The replay buffer:** per contested cell, how many stored transitions start there and the share of
-   them whose episode went on to reach the best goal (or the deceptive one).
+   them whose episode went on to reach the best goal (or the deceptive one): whether exploration ever
+   found the best goal from there.
+
+``--measurements`` chooses among the three (``buffer`` alone needs no rollouts).
 
 Usage::
 
     python benchmarks/maze_diagnostics.py --out results/mazes_every_step_50k            # every run
     python benchmarks/maze_diagnostics.py --out results/mazes_every_step_50k --arms gsac --seeds 0
+    python benchmarks/maze_diagnostics.py --out results/mazes_once_terminal_100k --measurements buffer
 
 Writes ``diagnostics/critic_accuracy.csv``, ``diagnostics/preference.csv``, ``diagnostics/buffer.csv``,
 ``diagnostics/critic_accuracy.png`` and ``diagnostics/preference.png`` in the results folder; finished
@@ -76,6 +80,17 @@ BUFFER_COLUMNS = [
     "maze", "arm", "seed", "timestep", "row", "col", "transitions", "episode_reached_best",
     "episode_reached_deceptive",
 ]  # fmt: skip
+#: the three measurements and their tables' columns
+MEASUREMENTS = {
+    "critic_accuracy": ACCURACY_COLUMNS,
+    "preference": PREFERENCE_COLUMNS,
+    "buffer": BUFFER_COLUMNS,
+}
+
+
+def run_key(row: dict[str, Any]) -> tuple[str, str, str, str]:
+    """The (maze, arm, seed, timestep) of a table's row, as text."""
+    return tuple(str(row[name]) for name in ("maze", "arm", "seed", "timestep"))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -345,22 +360,15 @@ def diagnose_checkpoint(
     cells = contested_cells(args.out).get(label["maze"], [])
     observations = replay["observations"][:stored]
     outcome = episode_goals(replay["rewards"][:stored], replay["dones"][:stored], 1.0)
-    accuracy = critic_accuracy(
-        model,
-        env_id,
-        env_kwargs,
-        observations,
-        args.rollouts,
-        args.buffer_states,
-        args.horizon,
-        label["seed"],
-    )
-    env = gym.make(env_id, **env_kwargs)
-    return {
-        "critic_accuracy": [{**label, **row} for row in accuracy],
-        "preference": [{**label, **row} for row in preference_rows(model, env_id, env_kwargs, cells)],
-        "buffer": [{**label, **row} for row in buffer_rows(env, observations, outcome, cells)],
-    }
+    measure = {
+        "critic_accuracy": lambda: critic_accuracy(
+            model, env_id, env_kwargs, observations, args.rollouts, args.buffer_states, args.horizon,
+            label["seed"],
+        ),
+        "preference": lambda: preference_rows(model, env_id, env_kwargs, cells),
+        "buffer": lambda: buffer_rows(gym.make(env_id, **env_kwargs), observations, outcome, cells),
+    }  # fmt: skip
+    return {name: [{**label, **row} for row in measure[name]()] for name in args.measurements}
 
 
 def curve_key(row: dict[str, Any]) -> tuple[str, str, str, str]:
@@ -455,19 +463,26 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--horizon", type=int, default=600, help="rollout length before the bootstrapped tail"
     )
+    parser.add_argument(
+        "--measurements",
+        nargs="+",
+        default=list(MEASUREMENTS),
+        choices=list(MEASUREMENTS),
+        help="which of the three to make (default: all)",
+    )
     args = parser.parse_args(argv)
     command = "python benchmarks/maze_diagnostics.py " + " ".join(argv if argv is not None else sys.argv[1:])
     th.set_num_threads(1)
     diagnostics = args.out / "diagnostics"
-    paths = {name: diagnostics / f"{name}.csv" for name in ("critic_accuracy", "preference", "buffer")}
+    paths = {name: diagnostics / f"{name}.csv" for name in MEASUREMENTS}
     tables = {name: read_rows(path) for name, path in paths.items()}
-    done = {(r["maze"], r["arm"], r["seed"], r["timestep"]) for r in tables["preference"]}
+    done = set.intersection(*({run_key(r) for r in tables[name]} for name in args.measurements))
     env_kwargs = read_json(args.out / "env_kwargs.json") or {}
     maze_of = {MAZES[maze]: maze for maze in args.mazes}
     buffers: dict[tuple[str, str, int], dict[str, np.ndarray] | None] = {}
     for env_id, arm, seed, timestep, path in kept_models(args.out, list(maze_of), args.arms, args.seeds):
         maze_name = maze_of[env_id]
-        key = (maze_name, arm, str(seed), str(timestep))
+        key = run_key({"maze": maze_name, "arm": arm, "seed": seed, "timestep": timestep})
         if arm not in ALGO_NAMES or key in done or (args.timesteps and timestep not in args.timesteps):
             continue
         if (env_id, arm, seed) not in buffers:
@@ -477,16 +492,12 @@ def main(argv: list[str] | None = None) -> None:
             continue  # a model kept after the newest checkpoint's buffer was read (a run still training)
         label = {"maze": maze_name, "arm": arm, "seed": seed, "timestep": timestep}
         rows = diagnose_checkpoint(args, env_kwargs, label, load_model(path), replay)
-        for name, columns in (
-            ("critic_accuracy", ACCURACY_COLUMNS),
-            ("preference", PREFERENCE_COLUMNS),
-            ("buffer", BUFFER_COLUMNS),
-        ):
-            tables[name] += rows[name]
-            write_rows(paths[name], columns, tables[name], command)
-        levels = [row for row in rows["critic_accuracy"] if row["source"] == "start_cells"]
+        for name, new_rows in rows.items():
+            tables[name] = [r for r in tables[name] if run_key(r) != key] + new_rows
+            write_rows(paths[name], MEASUREMENTS[name], tables[name], command)
+        levels = [row for row in rows.get("critic_accuracy", []) if row["source"] == "start_cells"]
         print(
-            f"{maze_name} {arm} seed {seed} step {timestep}: alpha {levels[0]['ent_coef']}, "
+            f"{maze_name} {arm} seed {seed} step {timestep}: "
             + ", ".join(
                 f"level {r['level']} rel. error {r['relative_error']} rank {r['spearman']}" for r in levels
             ),

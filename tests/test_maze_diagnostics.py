@@ -95,6 +95,15 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     stamp = (tmp_path / "diagnostics" / "preference.csv").stat().st_mtime_ns
     maze_diagnostics.main(small)
     assert (tmp_path / "diagnostics" / "preference.csv").stat().st_mtime_ns == stamp
+    # the buffer alone: the same rows, no rollouts
+    shutil.rmtree(tmp_path / "diagnostics")
+    maze_diagnostics.main(small + ["--measurements", "buffer"])
+
+    def ordered(rows):
+        return sorted(rows, key=lambda row: (maze_diagnostics.run_key(row), row["row"], row["col"]))
+
+    assert ordered(maze_diagnostics.read_rows(tmp_path / "diagnostics" / "buffer.csv")) == ordered(buffer)
+    assert sorted(path.name for path in (tmp_path / "diagnostics").iterdir()) == ["buffer.csv"]
 
 
 def test_headline_metrics_over_seeds():
