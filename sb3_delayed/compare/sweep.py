@@ -15,7 +15,7 @@ import math
 import sys
 import threading
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -281,10 +281,7 @@ def run_local(jobs: Sequence[Job], workers: int, progress: bool = True) -> list[
     with sweep_progress(jobs, "sweep", progress) as run_ended:
         if workers == 1:
             for job in jobs:
-                try:
-                    results.append(run_logged(job))
-                except Exception as error:  # the others go on; compare names it at the end
-                    results.append(failure(job, error))
+                results.append(result_or_failure(job, lambda job=job: run_logged(job)))
                 run_ended()
         else:
             import multiprocessing
@@ -293,23 +290,19 @@ def run_local(jobs: Sequence[Job], workers: int, progress: bool = True) -> list[
             with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
                 futures = {pool.submit(run_logged, job): job for job in jobs}
                 for future in as_completed(futures):
-                    try:
-                        results.append(future.result())
-                    except Exception as error:  # the others go on; compare names it at the end
-                        results.append(failure(futures[future], error))
+                    results.append(result_or_failure(futures[future], future.result))
                     run_ended()
     return results
 
 
-def failure(job: Job, error: BaseException) -> dict[str, Any]:
-    """The result of a run that raised ``error``: compare goes on with the others and names it at the end
-    (the traceback is in the run's ``train.log``)."""
-    return {
-        "env_id": job.env_id,
-        "arm": job.arm,
-        "seed": job.seed,
-        "failed": f"{type(error).__name__}: {error}",
-    }
+def result_or_failure(job: Job, result: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    """``result()``, or the failure it raised: compare goes on with the other runs and names the failed
+    ones at the end (the traceback is in the run's ``train.log``)."""
+    try:
+        return result()
+    except Exception as error:
+        failed = f"{type(error).__name__}: {error}"
+        return {"env_id": job.env_id, "arm": job.arm, "seed": job.seed, "failed": failed}
 
 
 class SweepError(RuntimeError):
@@ -359,10 +352,7 @@ def run_ray(
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             job = pending.pop(done[0])
-            try:
-                result = ray.get(done[0])
-            except Exception as error:  # after Ray's retries: the others go on
-                result = failure(job, error)
+            result = result_or_failure(job, lambda ref=done[0]: ray.get(ref))  # (after Ray's retries)
             _publish(job, result)
             results.append(result)
             run_ended()
