@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         device=args.device,
         threads=args.threads,
         random_scores=not args.no_random_scores,
-        report=False,  # benchmarks/report.py draws the study's report
+        report=False,  # the study's reports: sb3-delayed report (docs/results/mujoco.md)
         command="python benchmarks/mujoco.py " + shlex.join(sys.argv[1:] if argv is None else argv),
         progress=bool(args.verbose),
     )

@@ -1,5 +1,5 @@
-"""MuJoCo benchmark (benchmarks/mujoco.py, a configuration of ``sb3-delayed compare``, and
-benchmarks/report.py) on tiny budgets.
+"""MuJoCo benchmark (benchmarks/mujoco.py, a configuration of ``sb3-delayed compare``, and its report,
+``sb3_delayed.compare.report``) on tiny budgets.
 
 The runs are exercised on Pendulum-v1 with tiny networks through exactly the code a MuJoCo run takes
 (rl-zoo experiment manager, EvalCallback, checkpoints: ``sb3_delayed.compare.runs``); the report on
@@ -24,9 +24,9 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
-from benchmarks import _common, report  # noqa: E402
+from benchmarks import _common  # noqa: E402
 from benchmarks import mujoco as runner  # noqa: E402
-from sb3_delayed.compare import runs  # noqa: E402
+from sb3_delayed.compare import report, runs  # noqa: E402
 
 TINY = """
 Pendulum-v1:

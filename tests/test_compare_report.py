@@ -7,7 +7,6 @@ recomputed here from the generating values with numpy alone.
 from __future__ import annotations
 
 import csv
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -271,30 +270,13 @@ def test_arm_colours_follow_a_stable_order():
     assert report.arm_colors(reversed(list(many)), baseline="arm07") == many
 
 
-def test_benchmark_script_calls_the_library(results, tmp_path: Path):
-    root = Path(__file__).resolve().parent.parent
-    if str(root) not in sys.path:
-        sys.path.insert(0, str(root))
-    from benchmarks import _common
-    from benchmarks import report as script
+def test_the_report_command_writes_its_command_into_the_summary(results, tmp_path: Path):
+    from sb3_delayed import cli
 
-    assert _common.bootstrap_mean_ci is report.bootstrap_mean_ci
     folder, _ = results
     out = tmp_path / "out"
-    argv = [
-        "--results-dir",
-        str(folder),
-        "--budgets",
-        "50000",
-        "--reps",
-        "50",
-        "--baseline",
-        "alt",
-        "--out",
-        str(out),
-    ]
-    assert script.main(argv) == 0
-    command = (out / "COMMAND_report.txt").read_text().strip()
-    assert command.startswith("python benchmarks/report.py --results-dir ") and command.endswith(str(out))
-    assert (out / "summary.md").read_text().splitlines()[1] == command
+    argv = ["report", str(folder), "--budgets", "50000", "--reps", "50", "--baseline", "alt"]
+    argv += ["--out", str(out)]
+    assert cli.main(argv) in (0, None)
+    assert (out / "summary.md").read_text().splitlines()[1] == "sb3-delayed " + " ".join(argv)
     assert "prob_improvement_over_alt" in (out / "summary.csv").read_text()
