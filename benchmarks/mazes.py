@@ -85,6 +85,16 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # the control of gsac_episode_tl: SAC with the long horizon and the time limit ending the episode's task
     # (a stationary critic: its values cannot know the time left)
     "sac_g997_tl": ("sac", {"gamma": 0.997, "replay_buffer_kwargs": {"handle_timeout_termination": False}}),
+    # the same with the time left observed (rl-zoo's TimeFeatureWrapper), so that its values can know it: the
+    # control of gsac_episode_tl that a time-aware SAC user would set up
+    "sac_g997_tl_time": (
+        "sac",
+        {
+            "gamma": 0.997,
+            "replay_buffer_kwargs": {"handle_timeout_termination": False},
+            "env_wrapper": ["rl_zoo3.wrappers.TimeFeatureWrapper"],
+        },
+    ),
     # the paper's actor (GSAC's default before the maze study); gsac.yml's maze entries are "mass".
     # These arms keep the paper's criterion Phi_1 (GSAC's default when they were run)
     "gsac": ("gsac", {"entropy_scale": "step", "delay_weights": [0.0, 1.0]}),
@@ -133,6 +143,7 @@ ALGO_NAMES = {
     "sac_g995": "SAC (gamma 0.995)",
     "sac_g997": "SAC (gamma 0.997)",
     "sac_g997_tl": "SAC (gamma 0.997, time limit ends it)",
+    "sac_g997_tl_time": "SAC (gamma 0.997, time limit ends it, time left observed)",
     "gsac": "GSAC (D=1, step)",
     "gsac_mass": "GSAC (D=1, mass)",
     "gsac_mass_n8": "GSAC (D=1, mass, n=8)",
@@ -235,13 +246,17 @@ def evaluate_run(
         if record is None:
             print(f"{maze} {arm} seed {seed}: no model at {steps} steps to evaluate", flush=True)
         return record
+    from rl_zoo3.utils import get_wrapper_class
+
     start = time.perf_counter()
+    entry = (read_json(run_dir(out_dir, MAZES[maze], arm, seed) / "run.json") or {}).get("entry", {})
     evaluation = evaluate_per_cell(
         model,
         MAZES[maze],
         episodes_per_cell=episodes,
         seed=1000 + seed,
         env_kwargs=env_kwargs,
+        env_wrapper=get_wrapper_class(entry),  # the wrapper the run was trained with, if any
     )
     atomic_save(grid_path, evaluation.save)
     record = {"maze": maze, "env_id": MAZES[maze], "arm": arm, "seed": seed, "steps": steps,

@@ -7,7 +7,7 @@ each goal; ``plot_per_cell`` draws one such grid (walls, one coloured square per
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -155,6 +155,7 @@ def evaluate_per_cell(
     seed: int = 0,
     env_kwargs: dict[str, Any] | None = None,
     progress_bar: bool = False,
+    env_wrapper: Callable[[gym.Env], gym.Env] | None = None,
 ) -> PerCellEvaluation:
     """
     Run ``episodes_per_cell`` episodes of ``model`` from every free cell of a continuous maze.
@@ -169,6 +170,8 @@ def evaluate_per_cell(
     :param seed: base seed of the reset noise
     :param env_kwargs: keyword arguments for ``gym.make``
     :param progress_bar: show a tqdm bar over the cells
+    :param env_wrapper: the wrapper the model was trained with (e.g. rl-zoo's ``env_wrapper`` entry, from
+        ``rl_zoo3.utils.get_wrapper_class``), put around the maze that starts at the chosen cell
     :return: the grids of mean return and of goal shares
     """
     if episodes_per_cell < 1:
@@ -180,7 +183,8 @@ def evaluate_per_cell(
     maze_map = np.asarray(maze.maze_map)
     cells = maze.start_cells()
     wrapper = FixedResetCell(env, cells[0])
-    vec_env = DummyVecEnv([lambda: Monitor(wrapper)])
+    wrapped = env_wrapper(wrapper) if env_wrapper is not None else wrapper
+    vec_env = DummyVecEnv([lambda: Monitor(wrapped)])
 
     mean_return = np.full(maze_map.shape, np.nan)
     arrival_step = np.full(maze_map.shape, np.nan)

@@ -36,6 +36,24 @@ def test_untrained_sac_gives_a_grid_of_the_maze_shape(env_id, maze_map):
     assert set(np.unique(evaluation.mean_return[~walls])) <= {0.0, 0.8, 1.0}
 
 
+def test_a_model_trained_with_a_wrapper_is_evaluated_in_it():
+    from rl_zoo3.wrappers import TimeFeatureWrapper
+
+    env_id = "sb3_delayed/UMaze-v0"
+    model = SAC("MlpPolicy", TimeFeatureWrapper(gym.make(env_id)), policy_kwargs={"net_arch": [8]}, seed=0)
+    seen = []
+
+    def wrapper(env):  # the time feature, and a record of the observations the model is given
+        seen.append(env)
+        return TimeFeatureWrapper(env)
+
+    evaluation = evaluate_per_cell(model, env_id, episodes_per_cell=1, env_wrapper=wrapper)
+    starts = seen[0].unwrapped.start_cells()
+    assert len(seen) == 1 and np.isfinite(evaluation.mean_return).sum() == len(starts)
+    with pytest.raises(ValueError):  # without it the observations lack the feature the model reads
+        evaluate_per_cell(model, env_id, episodes_per_cell=1)
+
+
 @pytest.mark.parametrize("goal, value", [("best", 1.0), ("deceptive", 0.8)])
 def test_scripted_policy_reaches_its_goal_from_every_cell(goal, value):
     env_id = "sb3_delayed/SMaze-v0"
