@@ -53,6 +53,7 @@ from benchmarks._common import (  # noqa: E402
     load_model,
     newest_checkpoints,
     read_json,
+    run_dir,
     write_commented_csv,
 )
 from benchmarks.maze_diagnostics import model_levels  # noqa: E402
@@ -123,9 +124,13 @@ def value_rows(model: Any, margins: list[dict], head: dict) -> list[dict]:
     return rows
 
 
-def measure_run(model: Any, env_id: str, env_kwargs: dict, episodes: int, head: dict) -> tuple[list, list]:
-    """Episode rows and margin rows of one model (see the module docstring)."""
+def measure_run(
+    model: Any, env_id: str, env_kwargs: dict, episodes: int, head: dict, env_wrapper: Any = None
+) -> tuple[list, list]:
+    """Episode rows and margin rows of one model (see the module docstring), on the maze in the wrapper
+    the model was trained with (``env_wrapper``, if any)."""
     env = gym.make(env_id, **env_kwargs)
+    env = env_wrapper(env) if env_wrapper is not None else env
     maze = env.unwrapped
     time_limit = env.spec.max_episode_steps  # the registered episode length
     goals = list(maze.goal_cells)
@@ -205,6 +210,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=None)
     parser.add_argument("--episodes", type=int, default=2, help="episodes per start cell")
     args = parser.parse_args(argv)
+    from rl_zoo3.utils import get_wrapper_class
+
     command = "python benchmarks/maze_stall.py " + " ".join(sys.argv[1:] if argv is None else argv)
     env_kwargs = read_json(args.out / "env_kwargs.json") or {}
     th.set_num_threads(1)
@@ -215,7 +222,9 @@ def main(argv: list[str] | None = None) -> None:
         th.manual_seed(seed)  # the entropy's samples: the same numbers at every rerun
         steps = int(checkpoint.name.removeprefix("ckpt_"))
         head = {"maze": maze, "arm": arm, "seed": seed, "checkpoint_steps": steps}
-        episodes, margins = measure_run(model, MAZES[maze], env_kwargs, args.episodes, head)
+        entry = (read_json(run_dir(args.out, env_id, arm, seed) / "run.json") or {}).get("entry", {})
+        wrapper = get_wrapper_class(entry)  # e.g. a time feature the run was trained with
+        episodes, margins = measure_run(model, MAZES[maze], env_kwargs, args.episodes, head, wrapper)
         all_values += value_rows(model, margins, head)
         for row in margins:
             del row["observation"]  # (kept for value_rows only)

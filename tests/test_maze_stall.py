@@ -3,6 +3,7 @@
 import csv
 import json
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -95,3 +96,24 @@ def test_the_criterion_is_gsacs_actor_term():
         expected = model._actor_value_term(model.level_values(obs, th.as_tensor(actions)))
     np.testing.assert_allclose(values, expected.numpy(), rtol=1e-6)
     assert levels.shape == (2, 2)
+
+
+def test_a_run_trained_in_a_wrapper_is_measured_in_it(tmp_path):
+    from rl_zoo3.wrappers import TimeFeatureWrapper
+    from stable_baselines3 import SAC
+
+    env_id = "sb3_delayed/UMaze-v0"
+    model = SAC("MlpPolicy", TimeFeatureWrapper(gym.make(env_id)), policy_kwargs={"net_arch": [8]}, seed=0)
+    checkpoint = checkpoint_root(tmp_path, env_id, "sac_g997_tl_time", 0) / f"ckpt_{0:010d}"
+    checkpoint.mkdir(parents=True)
+    model.save(checkpoint / "model.zip")
+    (checkpoint / "state.json").write_text(json.dumps({"timesteps": 0}))
+    run_json = run_dir(tmp_path, env_id, "sac_g997_tl_time", 0) / "run.json"
+    run_json.parent.mkdir(parents=True)
+    entry = {"env_wrapper": ["rl_zoo3.wrappers.TimeFeatureWrapper"]}
+    run_json.write_text(json.dumps({"algo": "sac", "entry": entry}))
+    (tmp_path / "env_kwargs.json").write_text(json.dumps({"goal_payment": "once_terminal"}))
+    maze_stall.main(["--out", str(tmp_path), "--episodes", "1"])  # the model reads 5 numbers, the maze 4
+    maze = gym.make(env_id).unwrapped
+    starts = [cell for cell in maze.start_cells() if cell not in maze.goal_cells.values()]
+    assert len(read_rows(tmp_path / "stall" / "episodes.csv")) == len(starts)
