@@ -53,11 +53,11 @@ from benchmarks._common import (  # noqa: E402
     load_model,
     newest_checkpoints,
     read_json,
-    run_dir,
     write_commented_csv,
 )
 from benchmarks.maze_diagnostics import model_levels  # noqa: E402
 from benchmarks.mazes import ALGO_NAMES, MAZES  # noqa: E402
+from sb3_delayed.compare.models import run_env_wrapper  # noqa: E402
 from sb3_delayed.gsac.elapsed_steps import add_elapsed_steps  # noqa: E402
 
 EPISODE_COLUMNS = [
@@ -210,8 +210,6 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=None)
     parser.add_argument("--episodes", type=int, default=2, help="episodes per start cell")
     args = parser.parse_args(argv)
-    from rl_zoo3.utils import get_wrapper_class
-
     command = "python benchmarks/maze_stall.py " + " ".join(sys.argv[1:] if argv is None else argv)
     env_kwargs = read_json(args.out / "env_kwargs.json") or {}
     th.set_num_threads(1)
@@ -222,8 +220,7 @@ def main(argv: list[str] | None = None) -> None:
         th.manual_seed(seed)  # the entropy's samples: the same numbers at every rerun
         steps = int(checkpoint.name.removeprefix("ckpt_"))
         head = {"maze": maze, "arm": arm, "seed": seed, "checkpoint_steps": steps}
-        entry = (read_json(run_dir(args.out, env_id, arm, seed) / "run.json") or {}).get("entry", {})
-        wrapper = get_wrapper_class(entry)  # e.g. a time feature the run was trained with
+        wrapper = run_env_wrapper(args.out, env_id, arm, seed)  # e.g. a time feature the run was trained with
         episodes, margins = measure_run(model, MAZES[maze], env_kwargs, args.episodes, head, wrapper)
         all_values += value_rows(model, margins, head)
         for row in margins:

@@ -61,7 +61,7 @@ from benchmarks.maze_geometry import (  # noqa: E402, F401  (MAZES, contested_ce
     plot_renders,
 )
 from sb3_delayed.compare.arms import parse_arm, read_entry  # noqa: E402
-from sb3_delayed.compare.models import load_run_model  # noqa: E402
+from sb3_delayed.compare.models import load_run_model, run_env_wrapper  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
 from sb3_delayed.evaluation import PerCellEvaluation, evaluate_per_cell  # noqa: E402
@@ -246,17 +246,14 @@ def evaluate_run(
         if record is None:
             print(f"{maze} {arm} seed {seed}: no model at {steps} steps to evaluate", flush=True)
         return record
-    from rl_zoo3.utils import get_wrapper_class
-
     start = time.perf_counter()
-    entry = (read_json(run_dir(out_dir, MAZES[maze], arm, seed) / "run.json") or {}).get("entry", {})
     evaluation = evaluate_per_cell(
         model,
         MAZES[maze],
         episodes_per_cell=episodes,
         seed=1000 + seed,
         env_kwargs=env_kwargs,
-        env_wrapper=get_wrapper_class(entry),  # the wrapper the run was trained with, if any
+        env_wrapper=run_env_wrapper(out_dir, MAZES[maze], arm, seed),  # the run's, if any
     )
     atomic_save(grid_path, evaluation.save)
     record = {"maze": maze, "env_id": MAZES[maze], "arm": arm, "seed": seed, "steps": steps,

@@ -340,7 +340,15 @@ def test_keep_models_keeps_the_model_of_every_checkpoint(tmp_path: Path, tiny_co
         "ckpt_0000000300/replay_buffer.npz"
     ]
     # the readers of sb3_delayed.compare.models: newest checkpoints, kept models, a run's model by steps
-    from sb3_delayed.compare.models import kept_models, load_model, load_run_model, newest_checkpoints
+    from sb3_delayed.compare.models import (
+        kept_models,
+        load_model,
+        load_run_model,
+        newest_checkpoints,
+        run_env_wrapper,
+    )
+
+    assert run_env_wrapper(tmp_path / "kept", "Pendulum-v1", "sac", 0) is None  # the entry has no env_wrapper
 
     assert [row[:3] for row in newest_checkpoints(tmp_path / "kept")] == [("Pendulum-v1", "sac", 0)]
     assert list(newest_checkpoints(tmp_path / "kept", arms=["gsac"])) == []

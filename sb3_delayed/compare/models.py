@@ -107,3 +107,12 @@ def load_run_model(
     if not path.is_file():
         raise FileNotFoundError(f"no model of {env_id} / {arm} / seed {seed} at {steps} steps kept: {path}")
     return load_model(path, device)
+
+
+def run_env_wrapper(results_dir: str | os.PathLike, env_id: str, arm: str, seed: int) -> Any:
+    """The wrapper a run's entry puts around its env (rl-zoo's ``env_wrapper``, e.g. a time feature), as a
+    callable ``env -> wrapped env``, or ``None``: an evaluation of the run's model must wrap its env in it."""
+    from rl_zoo3.utils import get_wrapper_class
+
+    info = read_json(run_dir(results_dir, env_id, arm, seed) / "run.json") or {}
+    return get_wrapper_class(info.get("entry", {}))
