@@ -25,10 +25,9 @@ def _chosen(env_id: str, arm: str, seed: int, envs, arms, seeds) -> bool:
     )
 
 
-def _run_of(path: Path) -> tuple[Path, str, str, int]:
-    """``(results_dir, env_id, arm, seed)`` of ``<results>/models/<env>/<arm>/seed_<s>/<name>`` (a checkpoint
-    folder or a kept model)."""
-    seed_dir = path.parent
+def _run_of(seed_dir: Path) -> tuple[Path, str, str, int]:
+    """``(results_dir, env_id, arm, seed)`` of a run's model folder
+    ``<results>/models/<env>/<arm>/seed_<s>``."""
     return (
         seed_dir.parent.parent.parent.parent,
         env_id_of(seed_dir.parent.parent.name),
@@ -46,7 +45,7 @@ def newest_checkpoints(
     """Yield ``(env_id, arm, seed, checkpoint_folder)``: the newest complete checkpoint of every run (of the
     given envs, arms and seeds only, when given), in the order of the run folders."""
     for seed_dir in sorted(Path(results_dir).glob("models/*/*/seed_*")):
-        env_id, arm, seed = _run_of(seed_dir / "ckpt")[1:]
+        env_id, arm, seed = _run_of(seed_dir)[1:]
         newest = latest_checkpoint(seed_dir) if _chosen(env_id, arm, seed, envs, arms, seeds) else None
         if newest is not None:
             yield env_id, arm, seed, newest[0]
@@ -62,7 +61,7 @@ def kept_models(
     (``model_<steps>.zip``), run by run and by steps (of the given envs, arms and seeds only, when given)."""
     found = []
     for path in Path(results_dir).glob("models/*/*/seed_*/model_*.zip"):
-        env_id, arm, seed = _run_of(path)[1:]
+        env_id, arm, seed = _run_of(path.parent)[1:]
         if _chosen(env_id, arm, seed, envs, arms, seeds):
             found.append((env_id, arm, seed, int(path.stem.removeprefix("model_")), path))
     yield from sorted(found)
@@ -77,7 +76,7 @@ def load_model(path: str | os.PathLike, device: str = "cpu") -> Any:
     import rl_zoo3.train
 
     path = Path(path)
-    info = read_json(run_dir(*_run_of(path)) / "run.json")
+    info = read_json(run_dir(*_run_of(path.parent)) / "run.json")
     if info is None or info.get("algo") not in rl_zoo3.train.ALGOS:
         raise FileNotFoundError(f"{path} is not inside a comparison's run (no run.json naming its algorithm)")
     return rl_zoo3.train.ALGOS[info["algo"]].load(
@@ -99,9 +98,9 @@ def load_run_model(
     :raises FileNotFoundError: naming what is missing
     """
     newest = latest_checkpoint(checkpoint_root(results_dir, env_id, arm, seed))
-    if steps is None or (newest is not None and newest[1]["timesteps"] == steps):
-        if newest is None:
-            raise FileNotFoundError(f"no checkpoint of {env_id} / {arm} / seed {seed} under {results_dir}")
+    if steps is None and newest is None:
+        raise FileNotFoundError(f"no checkpoint of {env_id} / {arm} / seed {seed} under {results_dir}")
+    if newest is not None and steps in (None, newest[1]["timesteps"]):
         return load_model(newest[0], device)
     path = kept_model_path(results_dir, env_id, arm, seed, steps)
     if not path.is_file():
