@@ -49,8 +49,8 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks._common import read_json, write_commented_csv  # noqa: E402
-from benchmarks.maze_geometry import MAZES, contested_geometry  # noqa: E402
 from sb3_delayed import DelayedDiscount  # noqa: E402
+from sb3_delayed.experiments.maze_geometry import MAZES, contested_geometry  # noqa: E402
 
 #: reward per step of the deceptive goal relative to the best goal's (the mazes' design)
 DECEPTIVE_REWARD = 0.8

@@ -64,9 +64,9 @@ from benchmarks._common import (  # noqa: E402
     newest_checkpoints,
     read_json,
 )
-from benchmarks.maze_geometry import MAZES, contested_cells  # noqa: E402
 from benchmarks.mazes import ALGO_NAMES  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
+from sb3_delayed.experiments.maze_geometry import MAZES, contested_cells  # noqa: E402
 
 ACCURACY_COLUMNS = [
     "maze", "arm", "seed", "timestep", "source", "level", "ent_coef", "n_starts",

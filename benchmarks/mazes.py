@@ -15,8 +15,8 @@ Three stages, each resumable (a finished file is never recomputed, every file is
    ``sb3_delayed__UMaze-v0``). Then every run whose history reaches ``--steps`` is evaluated once per
    cell, its model at exactly that budget -> ``runs/<env>/<arm>/seed_<s>/cells_<steps>.{npz,json}``
    (``--reevaluate`` evaluates again);
-3. summary (``benchmarks/maze_summary.py``) of the evaluations at ``--steps``: per-cell CSV, per-(maze,
-   arm) summary CSV and Markdown, and one figure per maze (``<maze><tag>.png``).
+3. summary (``sb3_delayed.experiments.maze_summary``) of the evaluations at ``--steps``: per-cell CSV,
+   per-(maze, arm) summary CSV and Markdown, and one figure per maze (``<maze><tag>.png``).
 
 Usage::
 
@@ -52,7 +52,12 @@ from benchmarks._common import (  # noqa: E402
     read_json,
     run_dir,
 )
-from benchmarks.maze_geometry import (  # noqa: E402, F401  (MAZES, contested_cells: re-exported)
+from sb3_delayed.compare.arms import parse_arm, read_entry  # noqa: E402
+from sb3_delayed.compare.models import load_run_model, run_env_wrapper  # noqa: E402
+from sb3_delayed.discount import DelayedDiscount  # noqa: E402
+from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
+from sb3_delayed.evaluation import PerCellEvaluation, evaluate_per_cell  # noqa: E402
+from sb3_delayed.experiments.maze_geometry import (  # noqa: E402, F401  (MAZES, contested_cells: re-exported)
     MAZES,
     SAC_GAMMA,
     contested_cells,
@@ -60,11 +65,7 @@ from benchmarks.maze_geometry import (  # noqa: E402, F401  (MAZES, contested_ce
     plot_geometry,
     plot_renders,
 )
-from sb3_delayed.compare.arms import parse_arm, read_entry  # noqa: E402
-from sb3_delayed.compare.models import load_run_model, run_env_wrapper  # noqa: E402
-from sb3_delayed.discount import DelayedDiscount  # noqa: E402
-from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
-from sb3_delayed.evaluation import PerCellEvaluation, evaluate_per_cell  # noqa: E402
+from sb3_delayed.experiments.maze_summary import summarize  # noqa: E402
 from sb3_delayed.gsac.precision import denormals_flushed  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -156,6 +157,9 @@ ALGO_NAMES = {
     "gsac_episode_last": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start, truncation at its last step)",
 }
 ALGOS = tuple(ARMS)
+#: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the
+#: MuJoCo study), then the configuration the maze study chose (``Phi_1`` with ``"mass"``)
+REFERENCE_ARMS = ("gsac_w01", "gsac_mass")
 #: evaluation episodes of compare's learning curve (every ``--checkpoint-every`` steps)
 EVAL_EPISODES = 10
 
@@ -345,8 +349,6 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from benchmarks.maze_summary import summarize  # (it reads this module's arm names)
-
     parser = make_parser()
     args = parser.parse_args(argv)
     if not args.summary_only and (args.checkpoint_every <= 0 or args.steps % args.checkpoint_every):
@@ -363,9 +365,9 @@ def main(argv: list[str] | None = None) -> None:
                 for arm in args.algos:
                     run = (args.out, maze, arm, seed, args.steps)
                     evaluate_run(*run, args.episodes_per_cell, env_kwargs, args.reevaluate)
-    for row in summarize(
-        args.out, finished_runs(args.out, args.steps), args.steps, command, args.summary_tag
-    ):
+    runs = finished_runs(args.out, args.steps)
+    arm_names = {arm: ALGO_NAMES[arm] for arm in ALGOS}
+    for row in summarize(args.out, runs, args.steps, command, arm_names, REFERENCE_ARMS, args.summary_tag):
         print(row)
     print(f"wall time {time.perf_counter() - start:.1f} s")
 

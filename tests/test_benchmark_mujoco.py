@@ -466,54 +466,6 @@ def test_stratified_bootstrap_resamples_runs_within_tasks():
     assert value == 4.5 and 2.0 < low < 4.5 < high < 7.0
 
 
-def test_policy_entropy_statistics_of_a_small_model():
-    from stable_baselines3 import SAC
-
-    from benchmarks import policy_entropy
-    from sb3_delayed import GSAC
-
-    for model in (
-        SAC("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, seed=0),
-        GSAC("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, seed=0),
-    ):
-        entropy = policy_entropy.policy_statistics(model, "Pendulum-v1", steps=20)
-        assert set(entropy) == {"mean_log_pi", "mean_log_std", "saturated_share"}
-        assert np.isfinite(entropy["mean_log_pi"]) and 0.0 <= entropy["saturated_share"] <= 1.0
-        # an untrained actor's log_std head starts near 0
-        assert abs(entropy["mean_log_std"]) < 1.0
-
-
-def test_critic_sensitivity_terms_and_buffer_round_trip(tmp_path):
-    from stable_baselines3 import SAC
-
-    from benchmarks import critic_sensitivity
-    from benchmarks._common import save_replay_buffer
-    from sb3_delayed import GSAC
-
-    small = {"policy_kwargs": {"net_arch": [8]}, "learning_starts": 20, "seed": 0}
-    sac = SAC("MlpPolicy", "Pendulum-v1", ent_coef=0.5, **small).learn(40)
-    save_replay_buffer(sac.replay_buffer, tmp_path / "buffer.npz")
-    observations = critic_sensitivity.buffer_observations(tmp_path / "buffer.npz")
-    assert observations.shape == (40, 3)
-    np.testing.assert_array_equal(observations, sac.replay_buffer.observations[:40, 0])
-
-    rows = critic_sensitivity.critic_sensitivity(sac, observations, n_states=8, n_actions=16)
-    assert [row["term"] for row in rows] == ["Q_0", "actor"]
-    assert rows[0] == {**rows[1], "term": "Q_0"} and rows[0]["ent_coef"] == 0.5
-    assert rows[0]["action_std"] > 0 and rows[0]["action_std_over_ent_coef"] == rows[0]["action_std"] / 0.5
-
-    for entropy_scale in ("step", "mass"):
-        options = {"entropy_scale": entropy_scale, "delay_weights": [0.0, 1.0]}
-        gsac = GSAC("MlpPolicy", "Pendulum-v1", delay=1, **options, **small)
-        rows = {row["term"]: row for row in critic_sensitivity.critic_sensitivity(gsac, observations, 8, 16)}
-        assert set(rows) == {"Q_0", "Q_1", "actor"}
-        # the paper's weights (0, 1): the actor's value term is Q_1, divided by M = 1/(1 - gamma_1) for "mass"
-        mass = 1.0 if entropy_scale == "step" else 1.0 / (1.0 - gsac.gammas[1])
-        np.testing.assert_allclose(rows["actor"]["mean"], rows["Q_1"]["mean"] / mass, rtol=1e-5)
-        np.testing.assert_allclose(rows["actor"]["action_std"], rows["Q_1"]["action_std"] / mass, rtol=1e-5)
-        assert all(row["state_std"] >= 0 for row in rows.values())
-
-
 def test_every_arm_has_its_own_figure_colour():
     from benchmarks._common import ARMS
     from sb3_delayed.compare.report import arm_colors

@@ -240,6 +240,8 @@ def test_two_commands_on_one_folder_train_each_run_once(tmp_path: Path, tiny_con
     # each run was set up once (rl-zoo prints this line when it builds a run)
     logs = [path.read_text() for path in results.glob("runs/Pendulum-v1/*/seed_0/train.log")]
     assert sum(log.count("Loading hyperparameters from") for log in logs) == 2
+    # rl-zoo prints absolute paths; the logs name them relative to where the command ran
+    assert all(str(tmp_path) not in log and "from: results/runs/Pendulum-v1/" in log for log in logs)
     for arm in ("sac", "gsac"):
         assert read_json(results / f"runs/Pendulum-v1/{arm}/seed_0/run.json")["resumes"] == 0
     assert all("budget 300 steps" in output for output in outputs)

@@ -203,11 +203,7 @@ def test_maze_benchmark_runs_resumes_and_plots(tmp_path):
 
 
 def test_maze_geometry_with_paying_absorbing_goals(tmp_path):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-    from benchmarks import maze_geometry
+    from sb3_delayed.experiments import maze_geometry
 
     rows = maze_geometry.measure_geometry(tmp_path, [0.99, 0.99], goal_payment="every_step")
     for maze in ("SMaze", "UMaze"):

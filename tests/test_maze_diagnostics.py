@@ -10,9 +10,10 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks import maze_diagnostics, maze_geometry, maze_summary, mazes  # noqa: E402
+from benchmarks import maze_diagnostics, mazes  # noqa: E402
 from benchmarks._common import checkpoint_root  # noqa: E402
 from sb3_delayed import GSAC, DelayedDiscount  # noqa: E402
+from sb3_delayed.experiments import maze_geometry, maze_summary  # noqa: E402
 
 
 def test_episode_goals_labels_every_transition_by_its_episodes_first_goal():

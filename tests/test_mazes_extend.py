@@ -11,12 +11,15 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks import maze_summary, mazes  # noqa: E402
+from benchmarks import mazes  # noqa: E402
 from benchmarks._common import EvalHistory, checkpoint_root, kept_model_path, read_json, run_dir  # noqa: E402
 from sb3_delayed import GSAC  # noqa: E402
 from sb3_delayed.compare.arms import parse_arm, parse_arms  # noqa: E402
 from sb3_delayed.compare.sweep import arm_entries, config_files  # noqa: E402
 from sb3_delayed.evaluation import PerCellEvaluation, evaluate_per_cell  # noqa: E402
+from sb3_delayed.experiments import maze_summary  # noqa: E402
+
+ARMS = list(mazes.ALGOS)
 
 UMAZE = "sb3_delayed/UMaze-v0"
 
@@ -123,10 +126,10 @@ def test_pooled_rows_and_the_contested_cell_table():
     grid = PerCellEvaluation("x", maze_map, {"best": (1, 3), "deceptive": (1, 1)}, share["best"], share, 1)
     runs = {("UMaze", "gsac_mass"): [(0, grid)], ("SMaze", "gsac_mass"): [(3, grid), (4, grid)]}
     contested = {"UMaze": [(1, 1)], "SMaze": [(1, 2), (1, 3)]}
-    [pooled] = maze_summary.pooled_rows(runs, contested)
+    [pooled] = maze_summary.pooled_rows(runs, contested, ARMS)
     assert pooled["algo"] == "gsac_mass" and pooled["runs"] == "S3 S4 U0"
     assert pooled["contested_best"].startswith(f"{np.mean([0.2, 0.8, 0.8]):.3f} [")
-    table = maze_summary.contested_cell_markdown(runs, contested).splitlines()
+    table = maze_summary.contested_cell_markdown(runs, contested, mazes.ALGO_NAMES).splitlines()
     assert "| GSAC (D=1, mass) | 0 | 0.2 |" in table
     assert "| GSAC (D=1, mass) | 3 4 | 0.6 (2 seeds) | 1 (2 seeds) |" in table
     assert "| arm | seeds | (1, 2) | (1, 3) |" in table
@@ -150,17 +153,18 @@ def test_comparison_with_the_defaults_matches_scipy():
     runs = {(maze, "gsac_mass"): ours[maze] for maze in mazes.MAZES}
     runs.update({(maze, "sac_g997"): theirs[maze] for maze in mazes.MAZES})
     runs[("UMaze", "sac")] = theirs["UMaze"]  # one maze only: no pooled comparison
-    (row,) = maze_summary.comparison_rows(runs, cells, n_resamples=2000)
+    (row,) = maze_summary.comparison_rows(runs, cells, ARMS, "gsac_mass", n_resamples=2000)
     x, y = np.ones(6), np.array([0.5, 1.0, 0.25] * 2)
     assert row["algo"] == "sac_g997" and row["runs"] == "6 / 6"
     assert row["difference"] == pytest.approx(x.mean() - y.mean())
     assert row["mann_whitney_p"] == pytest.approx(stats.mannwhitneyu(x, y, alternative="greater").pvalue)
     assert 0 < row["permutation_p"] < 0.1
-    table = maze_summary.comparison_markdown([row]).splitlines()
+    table = maze_summary.comparison_markdown([row], mazes.ALGO_NAMES).splitlines()
     assert any(line.startswith("| SAC (gamma 0.997) | 6 / 6 | 1.000 | 0.583 | +0.417 |") for line in table)
-    assert maze_summary.comparison_rows({k: v for k, v in runs.items() if k[1] != "gsac_mass"}, cells) == []
+    without_reference = {k: v for k, v in runs.items() if k[1] != "gsac_mass"}
+    assert maze_summary.comparison_rows(without_reference, cells, ARMS, "gsac_mass") == []
     # against the other reference arm: the same test from its side
     runs.update({(maze, "gsac_w01"): ours[maze] for maze in mazes.MAZES})
-    rows = maze_summary.comparison_rows(runs, cells, reference="gsac_w01", n_resamples=2000)
+    rows = maze_summary.comparison_rows(runs, cells, ARMS, "gsac_w01", n_resamples=2000)
     assert [r["algo"] for r in rows] == ["sac_g997", "gsac_mass"] and rows[1]["difference"] == 0.0
     assert rows[0]["mann_whitney_p"] == pytest.approx(row["mann_whitney_p"])

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import io
 import math
+import os
 import sys
 import threading
 import traceback
@@ -208,17 +210,43 @@ def ensure_random_scores(
 # ----------------------------------------------------------------------------------------------
 # Launchers
 # ----------------------------------------------------------------------------------------------
+class RelativePathsLog(io.TextIOBase):
+    """A text stream writing to ``handle`` with the working directory's prefix cut from every path
+    (rl-zoo prints absolute paths), so that a results folder's logs name paths relative to where the
+    command ran and read the same on every machine."""
+
+    def __init__(self, handle: Any, root: Path | None = None) -> None:
+        self.handle = handle
+        self.prefix = str(Path.cwd() if root is None else root) + os.sep
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        self.handle.write(text.replace(self.prefix, ""))
+        return len(text)
+
+    def flush(self) -> None:
+        self.handle.flush()
+
+
 def run_logged(job: Job) -> dict[str, Any]:
     """``run_job`` with the run's output (and the traceback of an error) appended to
-    ``runs/<env>/<arm>/seed_<s>/train.log``."""
+    ``runs/<env>/<arm>/seed_<s>/train.log``, paths relative to the working directory."""
     log = run_dir(job.results_dir, job.env_id, job.arm, job.seed) / "train.log"
     log.parent.mkdir(parents=True, exist_ok=True)
-    with open(log, "a") as handle, contextlib.redirect_stdout(handle), contextlib.redirect_stderr(handle):
-        try:
-            return run_job(job)
-        except Exception:
-            traceback.print_exc()  # into the log; the sweep names the run and goes on
-            raise
+    with open(log, "a") as file:
+        handle = RelativePathsLog(file)
+        with contextlib.redirect_stdout(handle), contextlib.redirect_stderr(handle):
+            return _run_printing_errors(job)
+
+
+def _run_printing_errors(job: Job) -> dict[str, Any]:
+    try:
+        return run_job(job)
+    except Exception:
+        traceback.print_exc()  # into the log; the sweep names the run and goes on
+        raise
 
 
 def _steps_done(job: Job) -> int:

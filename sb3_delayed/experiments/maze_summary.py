@@ -1,9 +1,9 @@
-"""The summary of the maze study (stage 3 of ``benchmarks/mazes.py``): tables and figures of the per-cell
-evaluations of one budget.
+"""The summary of the maze study (its last stage): tables and figures of the per-cell evaluations of one
+budget, for the arms named in ``arm_names`` (arm -> label, in the tables' order).
 
 ``summarize`` writes ``per_cell<tag>.csv`` (one row per run and cell), ``summary<tag>.csv`` and
 ``summary<tag>.md`` (per maze and arm, then per arm over both mazes, with 95% bootstrap CIs over runs, the
-tests against ``REFERENCE_ARMS`` and the contested cells seed by seed) and one figure per maze
+tests against the reference arms and the contested cells seed by seed) and one figure per maze
 (``<maze><tag>.png``). The contested cells are those where the scripted arrival times of ``geometry.csv``
 make a ``gamma = 0.99`` agent prefer the deceptive goal.
 """
@@ -17,14 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks._common import atomic_save, atomic_write_text, bootstrap_mean_ci
-from benchmarks.maze_geometry import MAZES, contested_cells
-from benchmarks.mazes import ALGO_NAMES, ALGOS
+from sb3_delayed.compare.report import bootstrap_mean_ci
+from sb3_delayed.compare.storage import atomic_save, atomic_write_text
 from sb3_delayed.evaluation import PerCellEvaluation, plot_per_cell
+from sb3_delayed.experiments.maze_geometry import MAZES, contested_cells
 
-#: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the
-#: MuJoCo study), then the configuration the maze study chose (``Phi_1`` with ``"mass"``)
-REFERENCE_ARMS = ("gsac_w01", "gsac_mass")
+#: Per (maze, arm), the seeds and their per-cell evaluations
+Runs = dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]]
 
 
 def run_metrics(grid: PerCellEvaluation, contested: list[tuple[int, int]]) -> dict[str, float]:
@@ -72,7 +71,7 @@ def headline_metrics(grids: list[PerCellEvaluation], contested: list[tuple[int, 
 
 
 def runs_of_both_mazes(
-    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]], contested: dict[str, list], algo: str
+    runs: Runs, contested: dict[str, list], algo: str
 ) -> list[tuple[str, PerCellEvaluation, list]] | None:
     """Every run of ``algo`` in both mazes as (label, grid, its maze's contested cells), labels like
     ``U0`` / ``S3``; ``None`` unless ``algo`` has runs in every maze."""
@@ -85,13 +84,12 @@ def runs_of_both_mazes(
     ]
 
 
-def pooled_rows(
-    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]], contested: dict[str, list]
-) -> list[dict[str, Any]]:
-    """Per arm, the headline metrics over every run of both mazes (each run weighs the same; bootstrap
-    over runs): the average "over the seeds and both mazes" of the study's criterion."""
+def pooled_rows(runs: Runs, contested: dict[str, list], arms: list[str]) -> list[dict[str, Any]]:
+    """Per arm of ``arms`` (in that order), the headline metrics over every run of both mazes (each run
+    weighs the same; bootstrap over runs): the average "over the seeds and both mazes" of the study's
+    criterion."""
     rows = []
-    for algo in ALGOS:
+    for algo in arms:
         labelled = runs_of_both_mazes(runs, contested, algo)
         if labelled is None:
             continue
@@ -101,12 +99,13 @@ def pooled_rows(
 
 
 def comparison_rows(
-    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]],
+    runs: Runs,
     contested: dict[str, list],
-    reference: str = "gsac_mass",
+    arms: list[str],
+    reference: str,
     n_resamples: int = 100_000,
 ) -> list[dict[str, Any]]:
-    """Per arm other than ``reference`` (one of ``REFERENCE_ARMS``), over every run of both mazes: the
+    """Per arm of ``arms`` other than ``reference``, over every run of both mazes: the
     per-run share of the contested cells' episodes reaching the best goal, the difference of means
     (reference minus arm) and one-sided p-values that the reference's runs reach it more often (a
     permutation test of that difference and a Mann-Whitney U test)."""
@@ -122,7 +121,7 @@ def comparison_rows(
     rows: list[dict[str, Any]] = []
     if ours is None or not np.all(np.isfinite(ours)):
         return rows
-    for algo in ALGOS:
+    for algo in arms:
         theirs = per_run(algo) if algo != reference else None
         if theirs is None or not np.all(np.isfinite(theirs)):
             continue
@@ -151,11 +150,11 @@ def comparison_rows(
     return rows
 
 
-def comparison_markdown(rows: list[dict[str, Any]]) -> str:
-    """The table of :func:`comparison_rows`."""
+def comparison_markdown(rows: list[dict[str, Any]], arm_names: dict[str, str]) -> str:
+    """The table of :func:`comparison_rows`, arms by their labels."""
     if not rows:
         return ""
-    reference = ALGO_NAMES[rows[0]["reference"]]
+    reference = arm_names[rows[0]["reference"]]
     lines = [
         f"\nAgainst {reference}, both mazes: share of a run's contested-cell episodes that reach the best "
         f"goal, mean over runs; one-sided p-values that {reference} reaches it more often:\n\n",
@@ -164,7 +163,7 @@ def comparison_markdown(rows: list[dict[str, Any]]) -> str:
     ]
     for row in rows:
         lines.append(
-            f"| {ALGO_NAMES[row['algo']]} | {row['runs']} | {row['reference_mean']:.3f} | {row['mean']:.3f} "
+            f"| {arm_names[row['algo']]} | {row['runs']} | {row['reference_mean']:.3f} | {row['mean']:.3f} "
             f"| {row['difference']:+.3f} | {row['permutation_p']:.2g} | {row['mann_whitney_p']:.2g} |\n"
         )
     return "".join(lines)
@@ -174,15 +173,13 @@ def _share_text(value: float) -> str:
     return f"{value:.2f}".rstrip("0").rstrip(".")
 
 
-def contested_cell_markdown(
-    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]], contested: dict[str, list]
-) -> str:
+def contested_cell_markdown(runs: Runs, contested: dict[str, list], arm_names: dict[str, str]) -> str:
     """Per maze, a table of each arm's share of episodes reaching the best goal from every contested
     cell (nearest the best goal first), seed by seed in the order of the seeds column."""
     lines = []
     for maze_name in MAZES:
         cells = contested.get(maze_name, [])
-        arms = [algo for algo in ALGOS if (maze_name, algo) in runs]
+        arms = [algo for algo in arm_names if (maze_name, algo) in runs]
         if not cells or not arms:
             continue
         lines.append(
@@ -199,7 +196,7 @@ def contested_cell_markdown(
                 same = len(values) > 1 and len(set(values)) == 1
                 entries.append(f"{values[0]} ({len(values)} seeds)" if same else ", ".join(values))
             seed_text = " ".join(str(seed) for seed, _ in seeds)
-            lines.append(f"| {ALGO_NAMES[algo]} | {seed_text} | " + " | ".join(entries) + " |\n")
+            lines.append(f"| {arm_names[algo]} | {seed_text} | " + " | ".join(entries) + " |\n")
     return "".join(lines)
 
 
@@ -208,6 +205,7 @@ def summary_markdown(
     pooled: list[dict[str, Any]],
     command: str,
     steps: int | None,
+    arm_names: dict[str, str],
     cell_table: str = "",
 ) -> str:
     """The summary as Markdown tables (per maze and arm, then per arm over both mazes), for the docs."""
@@ -219,7 +217,7 @@ def summary_markdown(
     lines.append(header.format(first="maze", runs="seeds"))
     for row in summary_rows:
         lines.append(
-            f"| {row['maze']} | {ALGO_NAMES[row['algo']]} | {row['seeds']} | {row['contested_best']} "
+            f"| {row['maze']} | {arm_names[row['algo']]} | {row['seeds']} | {row['contested_best']} "
             f"| {row['any_goal']} | {row['return']} | {row.get('arrival_step', '')} |\n"
         )
     if pooled:
@@ -227,7 +225,7 @@ def summary_markdown(
         lines.append(header.format(first="mazes", runs="runs"))
         for row in pooled:
             lines.append(
-                f"| both | {ALGO_NAMES[row['algo']]} | {row['runs']} | {row['contested_best']} "
+                f"| both | {arm_names[row['algo']]} | {row['runs']} | {row['contested_best']} "
                 f"| {row['any_goal']} | {row['return']} | {row.get('arrival_step', '')} |\n"
             )
     lines.append(cell_table)
@@ -236,13 +234,18 @@ def summary_markdown(
 
 def summarize(
     out_dir: Path,
-    runs: dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]],
+    runs: Runs,
     steps: int | None,
     command: str,
+    arm_names: dict[str, str],
+    reference_arms: tuple[str, ...] = (),
     tag: str = "",
 ) -> list[dict[str, Any]]:
     """``per_cell<tag>.csv``, ``summary<tag>.csv``, ``summary<tag>.md`` and ``<maze><tag>.png`` of a
-    budget's evaluations ``runs`` (per (maze, arm), the seeds and their per-cell evaluations)."""
+    budget's evaluations ``runs`` (per (maze, arm), the seeds and their per-cell evaluations) of the arms
+    ``arm_names`` names (arm -> label, in the tables' order), every other arm tested against each of
+    ``reference_arms``."""
+    arms = list(arm_names)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -257,7 +260,7 @@ def summarize(
     )
     summary_rows = []
     for (maze_name, algo), seeds in sorted(
-        runs.items(), key=lambda item: (item[0][0], ALGOS.index(item[0][1]))
+        runs.items(), key=lambda item: (item[0][0], arms.index(item[0][1]))
     ):
         for seed, grid in seeds:
             for row, col in zip(*np.nonzero(np.isfinite(grid.mean_return)), strict=True):
@@ -310,25 +313,31 @@ def summarize(
             out_dir / f"summary{tag}.md",
             summary_markdown(
                 summary_rows,
-                pooled_rows(runs, contested),
+                pooled_rows(runs, contested, arms),
                 command,
                 steps,
-                "".join(comparison_markdown(comparison_rows(runs, contested, arm)) for arm in REFERENCE_ARMS)
-                + contested_cell_markdown(runs, contested),
+                arm_names,
+                "".join(
+                    comparison_markdown(comparison_rows(runs, contested, arms, arm), arm_names)
+                    for arm in reference_arms
+                )
+                + contested_cell_markdown(runs, contested, arm_names),
             ),
         )
 
     for maze_name in MAZES:
-        arms = [(algo, runs[(maze_name, algo)]) for algo in ALGOS if (maze_name, algo) in runs]
-        if not arms:
+        maze_arms = [(algo, runs[(maze_name, algo)]) for algo in arms if (maze_name, algo) in runs]
+        if not maze_arms:
             continue
-        figure, axes = plt.subplots(3, len(arms), figsize=(3.4 * len(arms) + 1.2, 10.6), squeeze=False)
+        figure, axes = plt.subplots(
+            3, len(maze_arms), figsize=(3.4 * len(maze_arms) + 1.2, 10.6), squeeze=False
+        )
         # one colour scale for every arm: 0 .. the largest mean return (above 1 when goals pay every step)
-        largest = max(float(np.nanmax(grid.mean_return)) for _, seeds in arms for _, grid in seeds)
+        largest = max(float(np.nanmax(grid.mean_return)) for _, seeds in maze_arms for _, grid in seeds)
         return_scale = max(1.0, largest)
-        for column, (algo, seeds) in enumerate(arms):
+        for column, (algo, seeds) in enumerate(maze_arms):
             average = PerCellEvaluation.average([grid for _, grid in seeds])
-            name = ALGO_NAMES[algo]
+            name = arm_names[algo]
             footer = f"{len(seeds)} seed(s), {steps or '?'} steps"
             image = plot_per_cell(
                 average, ax=axes[0, column], vmax=return_scale, title=f"{name}: mean return\n{footer}"

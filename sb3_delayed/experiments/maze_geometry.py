@@ -1,4 +1,4 @@
-"""The geometry of the continuous deceptive mazes (stage 1 of ``benchmarks/mazes.py``), measured with the
+"""The geometry of the continuous deceptive mazes (the maze study's first stage), measured with the
 scripted controller: its arrival times at both goals from every cell, the goal a ``gamma = 0.99`` agent and a
 ``Phi_1`` (GSAC) agent would prefer at those times (``geometry.csv``, ``geometry.png``), the mazes' top
 views (``render.png``), and the contested cells read back from ``geometry.csv`` (where a ``gamma = 0.99``
@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 import sb3_delayed  # noqa: F401  (registers the maze ids)
-from benchmarks._common import atomic_save, atomic_write_text
+from sb3_delayed.compare.storage import atomic_save, atomic_write_text
 from sb3_delayed.discount import DelayedDiscount
 from sb3_delayed.evaluation import GOALS, PerCellEvaluation, plot_per_cell
 
