@@ -142,6 +142,12 @@ def test_entries_that_differ_are_refused_by_name(tiny_conf: Path):
         (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "sac", "tqcc"], "unknown algorithm 'tqcc'"),
         (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "sac:gamma"], "is not KEY=VALUE"),
         (["--envs", "Pendulum-v1", "--steps", "100", "--conf-file", "sac"], "--conf-file expects KEY=VALUE"),
+        # refused before any run trains: a key no one knows, a text where a number goes
+        (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "sac:gama=0.9"], "hyperparameter 'gama'"),
+        (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "sac:gamma=abc"], "gamma must be a number"),
+        (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "gsac:tau=soft"], "tau must be a number"),
+        (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "gsac:delay=-1"], "delay must be >= 0"),
+        (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "gsac:delay_weights=[0,0]"], "all zero"),
     ],
 )
 def test_compare_errors_are_one_line(argv, message, capsys, tmp_path):
@@ -150,6 +156,7 @@ def test_compare_errors_are_one_line(argv, message, capsys, tmp_path):
     assert (
         message in error and len(error.splitlines()) == 1 and error.startswith("sb3-delayed compare: error:")
     )
+    assert not (tmp_path / "out" / "runs").exists()  # nothing trained
 
 
 def test_claims(tmp_path: Path):
@@ -374,17 +381,12 @@ def test_a_failed_run_does_not_stop_the_others(tmp_path: Path, tiny_conf: Path, 
 
     kwargs = dict(conf_dir=tiny_conf, eval_freq=100, eval_episodes=1, random_scores=False, report=False,
                   progress=False)  # fmt: skip
-    # all-zero weights pass the arm parser and fail when the run builds its model
-    arms = ["gsac:delay_weights=[0.0,0.0]@broken", "sac"]
-    with pytest.raises(
-        SweepError, match=r"1 runs failed .*Pendulum-v1/broken/seed_0: .*delay_weights must not be all zero"
-    ):
+    # a train frequency unit that passes every check before the sweep and fails when the run builds its model
+    arms = ["gsac:train_freq=[1,fortnight]@broken", "sac"]
+    with pytest.raises(SweepError, match=r"1 runs failed .*Pendulum-v1/broken/seed_0: .*fortnight"):
         compare(["Pendulum-v1"], arms, [0], [100], tmp_path, **kwargs)
     assert read_json(tmp_path / "runs" / "Pendulum-v1" / "sac" / "seed_0" / "run.json")["status"] == "done"
-    assert (
-        "delay_weights must not be all zero"
-        in (tmp_path / "runs" / "Pendulum-v1" / "broken" / "seed_0" / "train.log").read_text()
-    )
+    assert "fortnight" in (tmp_path / "runs" / "Pendulum-v1" / "broken" / "seed_0" / "train.log").read_text()
     code = cli.main(["compare", "--envs", "Pendulum-v1", "--arms", *arms, "--seeds", "0", "--steps", "100",
                      "--conf-dir", str(tiny_conf), "--eval-freq", "100", "--results-dir", str(tmp_path),
                      "--no-report", "--no-random-scores"])  # fmt: skip

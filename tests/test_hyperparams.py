@@ -209,6 +209,8 @@ BAD_ENTRIES = [
     ({"delay": 1, "delayed_update_ratio": 0}, "delayed_update_ratio"),
     ({"delay": 1, "learning_rat": 0.001}, "learning_rat"),
     ({"critic_layout": "tangled"}, "critic_layout"),
+    ({"gamma": "abc"}, "gamma must be a number"),
+    ({"learning_rate": "fast"}, "learning_rate must be a number"),
 ]
 
 

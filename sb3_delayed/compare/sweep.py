@@ -26,6 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from sb3_delayed.compare.arms import (
+    GSAC_ONLY_KEYS,
     Arm,
     ArmError,
     arm_entry,
@@ -108,6 +109,8 @@ def arm_entries(
             else f"{env_id}: SAC and GSAC entries differ in {sorted(differences)} (allowed)"
         )
     entries = {arm.name: arm_entry(arm, {**base[arm.algo], **(overrides or {})}) for arm in arms}
+    for arm in arms:  # a bad key or value stops the sweep here, before any run trains
+        check_arm_entry(arm, env_id, entries[arm.name], files.get(arm.algo))
     gsac_arms = [arm for arm in arms if arm.is_gsac]
     for arm in arms:
         if arm.matched:
@@ -118,6 +121,34 @@ def arm_entries(
                 f"of {gsac_arms[0].name}'s criterion"
             )
     return entries, notes
+
+
+def check_arm_entry(arm: Arm, env_id: str, entry: dict[str, Any], source: Path | None) -> None:
+    """Raise ``ArmError`` (one line) when ``arm``'s entry for ``env_id`` has a key its algorithm and rl-zoo do
+    not know, or a text value where the algorithm expects a number or a boolean."""
+    import rl_zoo3.train
+
+    from sb3_delayed.zoo import register_algorithms
+    from sb3_delayed.zoo.hyperparams import (
+        HyperparameterError,
+        check_hyperparameter_names,
+        check_hyperparameter_values,
+    )
+
+    register_algorithms()  # idempotent: rl-zoo's table then knows gsac
+    algo_class = rl_zoo3.train.ALGOS[arm.algo]
+    origin = f"arm {arm.name!r} ({source or 'no zoo file'}{' + overrides' if arm.overrides else ''})"
+    try:
+        check_hyperparameter_names(arm.algo, algo_class, env_id, entry, origin)
+        check_hyperparameter_values(arm.algo, algo_class, env_id, entry, origin)
+    except HyperparameterError as error:
+        raise ArmError(str(error)) from None
+    if arm.is_gsac:  # GSAC checks its own options before it needs an env: build it without one
+        options = {key: entry[key] for key in entry if key in GSAC_ONLY_KEYS or key == "gamma"}
+        try:
+            algo_class("MlpPolicy", None, _init_setup_model=False, **options)
+        except (ValueError, TypeError) as error:
+            raise ArmError(f"{origin}: entry {env_id!r}: {error}") from None
 
 
 def default_eval_freq(steps: Sequence[int]) -> int:

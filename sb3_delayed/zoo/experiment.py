@@ -27,6 +27,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_delayed.zoo.hyperparams import (
     HyperparameterError,
     check_hyperparameter_names,
+    check_hyperparameter_values,
     constructor_parameters,
     shipped_config,
 )
@@ -65,6 +66,7 @@ class DelayedExperimentManager(ExperimentManager):
         hyperparams, saved_hyperparams = super().read_hyperparameters()
         algo_class = rl_zoo3.train.ALGOS[self.algo]
         check_hyperparameter_names(self.algo, algo_class, self.env_name.gym_id, hyperparams, self.config)
+        check_hyperparameter_values(self.algo, algo_class, self.env_name.gym_id, hyperparams, self.config)
         return hyperparams, saved_hyperparams
 
     def setup_experiment(self):  # type: ignore[no-untyped-def]

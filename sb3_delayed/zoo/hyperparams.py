@@ -130,3 +130,57 @@ def check_hyperparameter_names(
             raise HyperparameterError(
                 f"{config}: entry {env_id!r}: unknown hyperparameter {key!r} for {algo}{hint}"
             )
+
+
+# keys whose value rl_zoo3 may give as a schedule string ("lin_0.001", parsed by its ExperimentManager)
+_SCHEDULE_KEYS = frozenset({"learning_rate", "clip_range", "clip_range_vf", "delta_std"})
+
+
+def constructor_defaults(algo_class: type) -> dict[str, Any]:
+    """
+    Default values of the keyword arguments of ``algo_class(...)`` that have one (the first class of the
+    hierarchy that names an argument gives its default; see :func:`constructor_parameters`).
+
+    :param algo_class: an SB3 algorithm class
+    :return: parameter name -> default
+    """
+    defaults: dict[str, Any] = {}
+    for cls in algo_class.__mro__:
+        if "__init__" not in vars(cls):
+            continue
+        parameters = inspect.signature(vars(cls)["__init__"]).parameters.values()
+        for p in parameters:
+            if p.default is not p.empty:
+                defaults.setdefault(p.name, p.default)
+        if not any(p.kind is p.VAR_KEYWORD for p in parameters):
+            break
+    return defaults
+
+
+def check_hyperparameter_values(
+    algo: str, algo_class: type, env_id: str, hyperparams: dict[str, Any], config: str
+) -> None:
+    """
+    Refuse a text value for an argument whose default is a number or a boolean (e.g. ``gamma=abc``), but
+    for rl-zoo's schedule strings (``learning_rate: lin_0.001``).
+
+    :param algo: zoo name of the algorithm
+    :param algo_class: the algorithm class
+    :param env_id: environment key of the entry
+    :param hyperparams: the entry (after overrides)
+    :param config: file the entry came from (for the message)
+    :raises HyperparameterError: naming the file, the env key, the key and the value
+    """
+    defaults = constructor_defaults(algo_class)
+    for key, value in hyperparams.items():
+        default = defaults.get(key)
+        if not isinstance(value, str) or not isinstance(default, (bool, int, float)):
+            continue
+        if key in _SCHEDULE_KEYS and value.startswith("lin_"):
+            continue
+        kind = "true or false" if isinstance(default, bool) else "a number"
+        raise HyperparameterError(
+            f"{config}: entry {env_id!r}: {key} must be {kind} for {algo} "
+            f"(default {default!r}), got {value!r}"
+        )
+
