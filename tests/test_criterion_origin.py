@@ -283,6 +283,7 @@ def test_a_rising_criterion_warns_once_on_a_paid_termination(kwargs, warns, recw
         assert "criterion_origin='episode'" in messages[0] and "step 88" in messages[0]
         assert "time limit included" in messages[0]
         assert "may postpone it" in messages[0]
+        assert "TimeFeatureWrapper" in messages[0]  # the measured alternative, named
 
 
 def test_no_warning_without_a_paid_termination(recwarn):

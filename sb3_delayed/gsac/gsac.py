@@ -536,9 +536,10 @@ class GSAC(SAC):
                 f"GSAC: an episode ended by termination with reward {reward:.4g}, and the criterion rises "
                 f"until step {peak} ({eta[peak] / eta[0]:.3g} times its weight at step 0): {effect}. "
                 "criterion_origin='episode' counts the criterion from the episode start up to its end, time "
-                "limit included: the one GSAC option measured to arrive on the terminating mazes (it plans "
-                "the arrival late, where the criterion weighs it most); otherwise SAC may serve such a task "
-                "better (docs: 'Which criterion for which task').",
+                "limit included: the one GSAC option measured to arrive on the terminating mazes (late, "
+                "where the criterion weighs the arrival most). SAC with the time left observed (rl-zoo's "
+                "TimeFeatureWrapper) and the time limit as the end (handle_timeout_termination=False) "
+                "arrived there as often and sooner (docs: 'Which criterion for which task').",
                 UserWarning,
                 stacklevel=2,
             )
