@@ -29,12 +29,12 @@ LAYERS: dict[str, int] = {
     "gsac": 1,
     "envs": 2,
     "evaluation": 3,
-    "experiments": 3,
     "zoo": 4,
     "compare": 5,
-    "cli": 6,
-    "__main__": 7,
-    "": 7,  # the package itself (sb3_delayed/__init__.py)
+    "experiments": 6,  # the paper's experiments use the library (the maze study its comparison's helpers)
+    "cli": 7,
+    "__main__": 8,
+    "": 8,  # the package itself (sb3_delayed/__init__.py)
 }
 
 

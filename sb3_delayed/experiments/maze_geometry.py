@@ -15,7 +15,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import sb3_delayed  # noqa: F401  (registers the maze ids)
+import sb3_delayed.envs  # noqa: F401  (registers the maze ids)
 from sb3_delayed.compare.storage import atomic_save, atomic_write_text
 from sb3_delayed.discount import DelayedDiscount
 from sb3_delayed.evaluation import GOALS, PerCellEvaluation, plot_per_cell
