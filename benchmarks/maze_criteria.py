@@ -16,6 +16,12 @@ this much in the actor's objective; SAC at 0.99: 0.01), ``peak_over_present = ma
 decreasing, time-consistent weighting; above 1 the current step counts less than a later one), the
 step of that peak, and the mean delay ``sum_t t w(t) / sum_t w(t)`` (the horizon).
 
+On the every-step mazes ``margin_within_limit`` is the margin of the same criterion counted only up to the
+time limit ``T`` (``sum_{t_goal - 1 <= t < T} w(t)``): the objective of ``criterion_origin="episode"``, which
+ends the criterion at the time limit, and of any agent for which the time limit ends the task (SAC with the
+time left observed and ``handle_timeout_termination=False``). A far goal that pays for fewer steps before the
+limit can lose there what it wins for ever.
+
 On the terminating mazes (the folder's ``env_kwargs.json`` says ``goal_payment="once_terminal"``) a goal
 pays once, on arrival, and ends the episode, so the value of a goal is one weight: the criterion counted
 from the episode start (``criterion_origin="episode"``, the time limit ending it) can time its arrival, and
@@ -74,6 +80,14 @@ def margin(discount: DelayedDiscount, steps_to_best: int, steps_to_deceptive: in
     return float(tail[steps_to_best - 1] / (DECEPTIVE_REWARD * tail[steps_to_deceptive - 1]) - 1.0)
 
 
+def margin_within_limit(
+    discount: DelayedDiscount, steps_to_best: int, steps_to_deceptive: int, time_limit: int
+) -> float:
+    """``V_best / V_deceptive - 1`` for goals that pay every step from their arrival up to the time limit."""
+    tail = np.cumsum(discount.eta(time_limit)[::-1])[::-1]
+    return float(tail[steps_to_best - 1] / (DECEPTIVE_REWARD * tail[steps_to_deceptive - 1]) - 1.0)
+
+
 def terminal_plan(discount: DelayedDiscount, steps_to_goal: int, time_limit: int) -> tuple[int, float]:
     """The arrival step of the episode criterion's plan for a goal paid once on arrival (the step whose
     weight is largest among those it can arrive at before the time limit) and that weight."""
@@ -119,7 +133,12 @@ def main(argv: list[str] | None = None) -> list[dict[str, object]]:
         limit = gym.spec(MAZES[row["maze"]]).max_episode_steps
         for name, discount in criteria().items():
             values = (
-                terminal_row(discount, *steps, limit) if terminating else {"margin": margin(discount, *steps)}
+                terminal_row(discount, *steps, limit)
+                if terminating
+                else {
+                    "margin": margin(discount, *steps),
+                    "margin_within_limit": round(margin_within_limit(discount, *steps, limit), 4),
+                }
             )
             rows.append({"maze": row["maze"], "row": row["row"], "col": row["col"],
                          "steps_to_best": steps[0], "steps_to_deceptive": steps[1], "criterion": name,
@@ -131,8 +150,13 @@ def main(argv: list[str] | None = None) -> list[dict[str, object]]:
     for name, discount in criteria().items():
         margins = [r for r in rows if r["criterion"] == name]
         best = sum(r["prefers"] == "best" for r in margins)
+        within = {} if terminating else {
+            "prefer_best_within_limit": sum(r["margin_within_limit"] >= 0 for r in margins),
+            "max_margin_within_limit": max(r["margin_within_limit"] for r in margins),
+        }
         shapes.append({"criterion": name, **shape(discount), "contested_cells": len(margins),
-                       "prefer_best": best, "min_margin": min(r["margin"] for r in margins)})  # fmt: skip
+                       "prefer_best": best, "min_margin": min(r["margin"] for r in margins),
+                       **within})  # fmt: skip
         values = ", ".join(f"{r['margin']:+.3f}" for r in margins)
         if terminating:  # (the episode criterion's plan)
             values += "; arrival planned at the best goal: " + " ".join(

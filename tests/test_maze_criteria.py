@@ -49,6 +49,15 @@ def test_margins_match_closed_forms(tmp_path):
     assert lines[0].startswith("# python benchmarks/maze_criteria.py")
     assert len(list(csv.DictReader(lines[1:]))) == len(rows)
 
+    # counted up to the time limit T = 100: geometric tails (g^k - g^T) / (1 - g)
+    for gamma in (0.99, 0.997):
+        for col, (t_best, t_deceptive) in (("5", (48, 22)), ("2", (64, 7))):
+            best, deceptive = (gamma ** (t - 1) - gamma**100 for t in (t_best, t_deceptive))
+            expected = best / (0.8 * deceptive) - 1
+            assert value(f"gamma {gamma}", col)["margin_within_limit"] == pytest.approx(expected, abs=1e-4)
+    # the far goal pays for fewer steps before the limit: even gamma 0.997 prefers the deceptive goal there
+    assert value("gamma 0.997", "5")["margin_within_limit"] < 0 < value("gamma 0.997", "5")["margin"]
+
 
 def test_criteria_shapes(tmp_path):
     (tmp_path / "geometry.csv").write_text(GEOMETRY)
