@@ -125,7 +125,7 @@ def arm_entries(
 
 def check_arm_entry(arm: Arm, env_id: str, entry: dict[str, Any], source: Path | None) -> None:
     """Raise ``ArmError`` (one line) when ``arm``'s entry for ``env_id`` has a key its algorithm and rl-zoo do
-    not know, or a text value where the algorithm expects a number or a boolean."""
+    not know, a text value where the algorithm expects a number or a boolean, or options GSAC refuses."""
     import rl_zoo3.train
 
     from sb3_delayed.zoo import register_algorithms
@@ -269,15 +269,11 @@ def run_logged(job: Job) -> dict[str, Any]:
     with open(log, "a") as file:
         handle = RelativePathsLog(file)
         with contextlib.redirect_stdout(handle), contextlib.redirect_stderr(handle):
-            return _run_printing_errors(job)
-
-
-def _run_printing_errors(job: Job) -> dict[str, Any]:
-    try:
-        return run_job(job)
-    except Exception:
-        traceback.print_exc()  # into the log; the sweep names the run and goes on
-        raise
+            try:
+                return run_job(job)
+            except Exception:
+                traceback.print_exc()  # into the log; the sweep names the run and goes on
+                raise
 
 
 def _steps_done(job: Job) -> int:
