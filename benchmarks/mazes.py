@@ -158,8 +158,9 @@ ALGO_NAMES = {
 }
 ALGOS = tuple(ARMS)
 #: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the
-#: MuJoCo study), then the configuration the maze study chose (``Phi_1`` with ``"mass"``)
-REFERENCE_ARMS = ("gsac_w01", "gsac_mass")
+#: MuJoCo study), the configuration the maze study chose (``Phi_1`` with ``"mass"``) and the GSAC option for
+#: goals that end the episode (``criterion_origin="episode"``)
+REFERENCE_ARMS = ("gsac_w01", "gsac_mass", "gsac_episode_tl")
 #: evaluation episodes of compare's learning curve (every ``--checkpoint-every`` steps)
 EVAL_EPISODES = 10
 
