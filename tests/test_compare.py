@@ -462,3 +462,28 @@ def test_ray_asks_a_gpu_for_cuda_runs_and_goes_on_after_a_failed_task(tmp_path: 
     assert asked == {"broken": 0.0, "gpu": 1.0, "cpu": 0.0}
     assert [result["arm"] for result in results] == ["broken", "gpu", "cpu"]
     assert results[0]["failed"] == "RuntimeError: node lost" and "failed" not in results[1]
+
+
+def test_success_of_a_gymnasium_robotics_maze_is_recorded_and_resumed(tmp_path: Path):
+    """gymnasium-robotics' mazes report ``info["success"]`` (not SB3's ``"is_success"``): every evaluation's
+    episode successes land in the history, survive a checkpoint's resume and reach the report."""
+    pytest.importorskip("gymnasium_robotics")
+    from sb3_delayed.compare.sweep import compare
+
+    conf = tmp_path / "conf"
+    conf.mkdir()
+    (conf / "sac.yml").write_text(
+        "PointMaze_UMaze-v3:\n  n_timesteps: 1000\n  policy: 'MultiInputPolicy'\n  learning_starts: 50\n"
+        "  batch_size: 16\n  buffer_size: 2000\n  policy_kwargs: \"dict(net_arch=[8])\"\n"
+    )
+    kwargs = dict(conf_dir=conf, eval_freq=100, eval_episodes=2, random_scores=False, progress=False,
+                  gym_packages=["gymnasium_robotics"], checkpoint_freq=100)  # fmt: skip
+    compare(["PointMaze_UMaze-v3"], ["sac"], [0], [100], tmp_path / "out", report=False, **kwargs)
+    compare(["PointMaze_UMaze-v3"], ["sac"], [0], [200], tmp_path / "out", **kwargs)  # resumes at 100
+    run = tmp_path / "out" / "runs" / "PointMaze_UMaze-v3" / "sac" / "seed_0"
+    history = EvalHistory.load_csv(run / "evaluations.csv")
+    assert history.timesteps == [100, 200] and read_json(run / "run.json")["resumes"] == 1
+    assert [len(row) for row in history.successes] == [2, 2]
+    assert all(value in (0.0, 1.0) for row in history.successes for value in row)
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    assert "| PointMaze_UMaze-v3 | success_rate |" in summary and (tmp_path / "out" / "success.png").is_file()

@@ -280,3 +280,34 @@ def test_the_report_command_writes_its_command_into_the_summary(results, tmp_pat
     assert cli.main(argv) in (0, None)
     assert (out / "summary.md").read_text().splitlines()[1] == "sb3-delayed " + " ".join(argv)
     assert "prob_improvement_over_alt" in (out / "summary.csv").read_text()
+
+
+def test_success_rate_where_the_env_reports_it(tmp_path: Path):
+    steps = [100, 200]
+    successes = {0: [[0, 0], [1, 0]], 1: [[0, 1], [1, 1]]}  # seed -> per evaluation, per episode
+    for seed, rows in successes.items():
+        history = EvalHistory(steps, [[1.0, 2.0]] * 2, [[10, 10]] * 2, [1.0, 2.0], rows)
+        history.save_csv(tmp_path / "runs" / "Reach-v0" / "ref" / f"seed_{seed}" / "evaluations.csv")
+        EvalHistory(steps, [[1.0, 2.0]] * 2, [[10, 10]] * 2, [1.0, 2.0]).save_csv(
+            tmp_path / "runs" / "Plain-v0" / "ref" / f"seed_{seed}" / "evaluations.csv"
+        )
+    # the history keeps every episode's success through its CSV and its checkpoint dict
+    path = tmp_path / "runs" / "Reach-v0" / "ref" / "seed_1" / "evaluations.csv"
+    header, first = path.read_text().splitlines()[:2]
+    assert header.endswith(",success_rate,successes") and first.endswith(",0.5,0 1")
+    loaded = EvalHistory.load_csv(path)
+    assert loaded.successes == [[0.0, 1.0], [1.0, 1.0]] and loaded.success_rate(1) == 1.0
+    assert EvalHistory.from_dict(loaded.to_dict()) == loaded
+    plain_path = tmp_path / "runs" / "Plain-v0" / "ref" / "seed_0" / "evaluations.csv"
+    plain = EvalHistory.load_csv(plain_path)
+    assert plain.successes == [] and plain.success_rate(0) is None and "success" not in plain_path.read_text()
+    legacy = {key: value for key, value in loaded.to_dict().items() if key != "successes"}
+    assert EvalHistory.from_dict(legacy).successes == []  # checkpoints written before successes existed
+
+    rows = report.make_report(tmp_path, budgets=[200], reps=200, baseline="ref")
+    rates = {(r["scope"], r["budget"]): r for r in rows if r["metric"] == "success_rate"}
+    assert set(rates) == {("Reach-v0", 200)}  # only the env that reports success, not aggregated
+    assert rates[("Reach-v0", 200)]["value"] == pytest.approx(np.mean([0.5, 1.0]))
+    assert rates[("Reach-v0", 200)]["n_seeds"] == 2
+    assert (tmp_path / "success.png").stat().st_size > 0
+    assert "| 200 | Reach-v0 | success_rate | 0.75 [" in (tmp_path / "summary.md").read_text()

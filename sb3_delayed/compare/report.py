@@ -4,7 +4,10 @@ Statistics and figures of a comparison: arms x envs x seeds, read from a results
 can be the baseline.
 
 - Per env: mean evaluation return against training steps with a 95% percentile-bootstrap CI over
-  seeds, every curve labelled with its number of seeds and last step (``curves.png``).
+  seeds, every curve labelled with its number of seeds and last step (``curves.png``); where the env
+  reports success (``info["is_success"]``, or ``info["success"]`` as gymnasium-robotics' mazes do, at an
+  episode's end), the success rate of the evaluation episodes the same way (``success.png``) and in the
+  summary (``success_rate``).
 - Aggregate over envs at each budget (50k, 100k and every multiple of 100k reached, or the budgets
   asked for): IQM, mean and optimality gap of normalised scores with stratified-bootstrap 95% CIs, and
   the probability of improvement of each arm over the baseline with its CI (``aggregate.png``).
@@ -43,6 +46,8 @@ from sb3_delayed.compare.storage import EvalHistory, atomic_save, atomic_write_t
 
 DEFAULT_BASELINE = "sac"
 SUMMARY_COLUMNS = ("budget", "scope", "metric", "arm", "n_seeds", "n_envs", "value", "ci_low", "ci_high")
+#: the metrics of one env (not normalised, not aggregated over envs)
+PER_ENV_METRICS = ("mean_return", "mean_return_to_budget", "success_rate")
 PROFILE_COLUMNS = ("budget", "scope", "arm", "n_seeds", "n_envs", "tau", "value", "ci_low", "ci_high")
 SAMPLE_EFFICIENCY_COLUMNS = ("steps", "scope", "arm", "n_seeds", "n_envs", "value", "ci_low", "ci_high")
 #: the aggregate metrics of normalised scores, each with its rliable estimator's name
@@ -152,6 +157,7 @@ def truncated(histories: Histories, up_to: int) -> Histories:
                         [h.results[i] for i in keep],
                         [h.ep_lengths[i] for i in keep],
                         [h.wall_time_s[i] for i in keep],
+                        [h.successes[i] for i in keep] if h.successes else [],
                     )
     return result
 
@@ -177,6 +183,14 @@ def score_at(history: EvalHistory, budget: int) -> float | None:
     """Mean evaluation return at exactly ``budget`` steps, ``None`` if the run has not reached it."""
     if budget in history.timesteps:
         return float(np.mean(history.results[history.timesteps.index(budget)]))
+    return None
+
+
+def success_at(history: EvalHistory, budget: int) -> float | None:
+    """Share of the evaluation episodes at exactly ``budget`` steps that succeeded, ``None`` if the run has
+    not reached it or its env reports no success."""
+    if budget in history.timesteps:
+        return history.success_rate(history.timesteps.index(budget))
     return None
 
 
@@ -358,15 +372,19 @@ def performance_profile(
 # ----------------------------------------------------------------------------------------------
 # Statistics
 # ----------------------------------------------------------------------------------------------
-def curve(runs: dict[int, EvalHistory], reps: int) -> dict[str, np.ndarray]:
-    """Mean and bootstrap CI over seeds at every evaluation step reached by at least one seed."""
+def curve(
+    runs: dict[int, EvalHistory], reps: int, measure: Callable[[EvalHistory, int], float | None] = score_at
+) -> dict[str, np.ndarray]:
+    """Mean and bootstrap CI over seeds of ``measure`` (default the evaluation return) at every evaluation
+    step where at least one seed has it."""
     steps = sorted({t for h in runs.values() for t in h.timesteps})
     rows = []
     for t in steps:
-        values = [score_at(h, t) for h in runs.values()]
+        values = [measure(h, t) for h in runs.values()]
         values = np.array([v for v in values if v is not None])
-        rows.append((t, *bootstrap_mean_ci(values, n_resamples=reps), len(values)))
-    table = np.array(rows, dtype=np.float64)
+        if len(values):
+            rows.append((t, *bootstrap_mean_ci(values, n_resamples=reps), len(values)))
+    table = np.array(rows, dtype=np.float64).reshape(-1, 5)
     return {
         "steps": table[:, 0],
         "mean": table[:, 1],
@@ -382,7 +400,8 @@ def per_env_rows(
     """
     Per env and arm: ``mean_return`` (evaluation return at the budget) and ``mean_return_to_budget``
     (mean of all evaluations up to the budget, a sample-efficiency measure less noisy than one
-    evaluation), each the mean over the seeds that reached the budget, with a bootstrap CI.
+    evaluation), and ``success_rate`` where the env reports success, each the mean over the seeds that
+    reached the budget, with a bootstrap CI.
     """
     rows = []
     for budget in budgets:
@@ -391,6 +410,7 @@ def per_env_rows(
                 for metric, per_run in (
                     ("mean_return", score_at),
                     ("mean_return_to_budget", mean_over_evaluations),
+                    ("success_rate", success_at),
                 ):
                     values = [per_run(h, budget) for h in histories[env_id][arm].values()]
                     values = np.array([v for v in values if v is not None])
@@ -589,6 +609,46 @@ def plot_curves(
     plt.close(fig)
 
 
+def plot_success(
+    histories: Histories,
+    path: Path,
+    reps: int,
+    colors: dict[str, str] | None = None,
+    baseline: str = DEFAULT_BASELINE,
+) -> bool:
+    """``success.png``: per env whose runs report success, each arm's mean success rate of the evaluation
+    episodes against training steps with its CI; ``False`` (no figure) where no env reports success."""
+    envs = [
+        env_id
+        for env_id in sorted(histories)
+        if any(h.successes for runs in histories[env_id].values() for h in runs.values())
+    ]
+    if not envs:
+        return False
+    plt = _pyplot()
+    colors = colors or arm_colors(_arms_of(histories), baseline)
+    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8), squeeze=False)
+    for ax, env_id in zip(axes[0], envs, strict=True):
+        for arm in arm_order(histories[env_id], baseline):
+            c = curve(histories[env_id][arm], reps, success_at)
+            if not len(c["steps"]):
+                continue
+            label = f"{arm} ({_seeds_text(c['n'])}, to {format_steps(int(c['steps'].max()))} steps)"
+            ax.plot(c["steps"], c["mean"], label=label, color=colors.get(arm))
+            ax.fill_between(c["steps"], c["low"], c["high"], alpha=0.25, color=colors.get(arm))
+        ax.set_title(env_id)
+        ax.set_xlabel("training steps (environment steps)")
+        ax.xaxis.set_major_formatter(_steps_formatter())
+        ax.set_ylabel("success rate of the evaluation episodes")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Mean success rate (deterministic episodes), 95% bootstrap CI over seeds", fontsize=10)
+    _save_figure(fig, path)
+    plt.close(fig)
+    return True
+
+
 def plot_aggregate(
     rows: list[dict],
     path: Path,
@@ -779,13 +839,13 @@ def summary_markdown(rows: list[dict], command: str | None = None, baseline: str
     arms = arm_order({r["arm"] for r in rows}, baseline)
     cells: dict[tuple, dict[str, str]] = defaultdict(dict)
     for r in rows:
-        cells[(r["budget"], not r["metric"].startswith("mean_return"), r["scope"], r["metric"])][r["arm"]] = (
+        cells[(r["budget"], r["metric"] not in PER_ENV_METRICS, r["scope"], r["metric"])][r["arm"]] = (
             f"{r['value']:.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}] (n={r['n_seeds']})"
         )
     lines = []
     if command is not None:
         lines += ["```", command, "```", ""]
-    if any(not r["metric"].startswith("mean_return") for r in rows):
+    if any(r["metric"] not in PER_ENV_METRICS for r in rows):
         lines += [
             "Cells: value [95% CI] (n = seeds per env). Normalised score: 0 = random policy, "
             "1 = best score (normalisers.csv).",
@@ -814,7 +874,8 @@ def make_report(
     command: str | None = None,
 ) -> list[dict]:
     """
-    Compute every statistic and write ``curves.png``, ``aggregate.png``, ``profiles.png``,
+    Compute every statistic and write ``curves.png``, ``success.png`` (envs that report success),
+    ``aggregate.png``, ``profiles.png``,
     ``sample_efficiency.png``, ``summary.csv``, ``summary.md``, ``normalisers.csv``, ``profiles.csv`` and
     ``sample_efficiency.csv`` into ``out_dir``.
 
@@ -866,7 +927,8 @@ def make_report(
     rows += aggregate_rows(histories, budgets, norms, reps, baseline=baseline)
 
     plot_curves(histories, out_dir / "curves.png", reps, colors, baseline)
-    aggregates = [r for r in rows if not r["metric"].startswith("mean_return")]
+    plot_success(histories, out_dir / "success.png", reps, colors, baseline)
+    aggregates = [r for r in rows if r["metric"] not in PER_ENV_METRICS]
     if aggregates:
         plot_aggregate(aggregates, out_dir / "aggregate.png", baseline, colors, last)
     at = profile_budget(histories, budgets)

@@ -269,6 +269,7 @@ def _make_callbacks(job: Job, env_name: str, bookkeeping: dict[str, Any]):
                 results=[list(map(float, r)) for r in eval_callback.evaluations_results],
                 ep_lengths=[list(map(int, n)) for n in eval_callback.evaluations_length],
                 wall_time_s=list(bookkeeping["wall"]),
+                successes=[list(map(float, s)) for s in eval_callback.evaluations_successes],
             )
             steps = self.num_timesteps
             if steps % job.checkpoint_freq == 0 or steps >= job.n_timesteps:
@@ -442,6 +443,16 @@ def _run_claimed_job(job: Job) -> dict[str, Any]:
 
     from stable_baselines3.common.callbacks import EvalCallback
 
+    class SuccessEvalCallback(EvalCallback):
+        """SB3's ``EvalCallback``, also reading success from ``info["success"]`` (gymnasium-robotics' mazes)
+        where an episode's last ``info`` has no ``"is_success"``."""
+
+        def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+            info = locals_["info"]
+            if locals_["done"] and "is_success" not in info and "success" in info:
+                locals_ = {**locals_, "info": {**info, "is_success": info["success"]}}
+            super()._log_success_callback(locals_, globals_)
+
     n_envs = model.get_env().num_envs
     bookkeeping = {
         "wall_offset": wall_offset,
@@ -454,7 +465,7 @@ def _run_claimed_job(job: Job) -> dict[str, Any]:
         "info": info,
     }
     after_eval, checkpointer = _make_callbacks(job, str(experiment.env_name), bookkeeping)
-    eval_callback = EvalCallback(
+    eval_callback = SuccessEvalCallback(
         experiment.create_envs(experiment.n_eval_envs, eval_env=True),
         callback_after_eval=after_eval,
         n_eval_episodes=job.eval_episodes,
@@ -466,6 +477,7 @@ def _run_claimed_job(job: Job) -> dict[str, Any]:
     eval_callback.evaluations_timesteps = list(history.timesteps)
     eval_callback.evaluations_results = [list(r) for r in history.results]
     eval_callback.evaluations_length = [list(n) for n in history.ep_lengths]
+    eval_callback.evaluations_successes = [list(s) for s in history.successes]
     eval_callback.n_calls = start_timesteps // n_envs  # keeps evaluations on multiples of eval_freq
 
     remaining = job.n_timesteps - start_timesteps

@@ -34,6 +34,9 @@ HISTORY_COLUMNS = (
     "returns",
     "ep_lengths",
 )
+#: columns added where the env reports success (``info["is_success"]`` or ``info["success"]`` at an episode's
+#: end)
+SUCCESS_COLUMNS = ("success_rate", "successes")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -116,12 +119,14 @@ class EvalHistory:
     :param results: episode returns of each evaluation
     :param ep_lengths: episode lengths of each evaluation
     :param wall_time_s: training wall time (seconds, summed across resumes) at each evaluation
+    :param successes: each evaluation's episode successes (1 or 0) where the env reports them, else empty
     """
 
     timesteps: list[int] = field(default_factory=list)
     results: list[list[float]] = field(default_factory=list)
     ep_lengths: list[list[int]] = field(default_factory=list)
     wall_time_s: list[float] = field(default_factory=list)
+    successes: list[list[float]] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.timesteps)
@@ -132,6 +137,7 @@ class EvalHistory:
             "results": [[float(r) for r in row] for row in self.results],
             "ep_lengths": [[int(n) for n in row] for row in self.ep_lengths],
             "wall_time_s": [float(w) for w in self.wall_time_s],
+            "successes": [[float(s) for s in row] for row in self.successes],
         }
 
     @classmethod
@@ -141,26 +147,36 @@ class EvalHistory:
             results=[[float(r) for r in row] for row in data["results"]],
             ep_lengths=[[int(n) for n in row] for row in data["ep_lengths"]],
             wall_time_s=[float(w) for w in data["wall_time_s"]],
+            successes=[[float(s) for s in row] for row in data.get("successes", [])],
         )
+
+    def success_rate(self, index: int) -> float | None:
+        """Share of the episodes of evaluation ``index`` that succeeded; ``None`` without successes."""
+        if len(self.successes) != len(self.timesteps) or not self.successes[index]:
+            return None
+        return float(np.mean(self.successes[index]))
 
     def to_csv_text(self) -> str:
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(HISTORY_COLUMNS)
-        for steps, returns, lengths, wall in zip(
-            self.timesteps, self.results, self.ep_lengths, self.wall_time_s, strict=True
+        with_successes = len(self.successes) == len(self.timesteps) and len(self.successes) > 0
+        writer.writerow(HISTORY_COLUMNS + (SUCCESS_COLUMNS if with_successes else ()))
+        for index, (steps, returns, lengths, wall) in enumerate(
+            zip(self.timesteps, self.results, self.ep_lengths, self.wall_time_s, strict=True)
         ):
-            writer.writerow(
-                [
-                    steps,
-                    f"{np.mean(returns):.6g}",
-                    f"{np.std(returns):.6g}",
-                    f"{np.mean(lengths):.6g}",
-                    f"{wall:.1f}",
-                    " ".join(f"{r:.6g}" for r in returns),
-                    " ".join(str(n) for n in lengths),
-                ]
-            )
+            row = [
+                steps,
+                f"{np.mean(returns):.6g}",
+                f"{np.std(returns):.6g}",
+                f"{np.mean(lengths):.6g}",
+                f"{wall:.1f}",
+                " ".join(f"{r:.6g}" for r in returns),
+                " ".join(str(n) for n in lengths),
+            ]
+            if with_successes:
+                successes = self.successes[index]
+                row += [f"{np.mean(successes):.6g}", " ".join(f"{s:g}" for s in successes)]
+            writer.writerow(row)
         return buffer.getvalue()
 
     def save_csv(self, path: str | os.PathLike) -> None:
@@ -175,6 +191,10 @@ class EvalHistory:
                 history.results.append([float(r) for r in row["returns"].split()])
                 history.ep_lengths.append([int(n) for n in row["ep_lengths"].split()])
                 history.wall_time_s.append(float(row["wall_time_s"]))
+                if row.get("successes"):
+                    history.successes.append([float(s) for s in row["successes"].split()])
+        if len(history.successes) != len(history.timesteps):
+            history.successes = []  # the env reported success at some evaluations only: none is kept
         return history
 
     def mean_returns(self) -> np.ndarray:
