@@ -264,3 +264,24 @@ def test_the_pointmaze_entry_builds_with_her(tmp_path, algo):
     model, saved = build_model(tmp_path, algo, "PointMaze_Medium-v3", None, buffer_size=1000)
     assert type(model) is algos[algo] and isinstance(model.replay_buffer, HerReplayBuffer)
     assert saved["n_timesteps"] == 200_000 and model.learning_starts == 1000
+
+
+def test_the_entrys_env_kwargs_reach_the_evaluation_env(tmp_path):
+    # rl-zoo alone builds its evaluation env without the file's env_kwargs (unless given on the command line)
+    conf = tmp_path / "kwargs.yml"
+    entry = {"n_timesteps": 10, "policy": "MlpPolicy", "env_kwargs": {"g": 3.5}}
+    conf.write_text(yaml.safe_dump({"Pendulum-v1": entry}))
+    manager = DelayedExperimentManager(
+        argparse.Namespace(), "sac", "Pendulum-v1", str(tmp_path), config=str(conf), n_timesteps=10
+    )
+    manager.setup_experiment()
+    for eval_env in (False, True):
+        env = manager.create_envs(1, eval_env=eval_env, no_log=True)
+        assert env.get_attr("g") == [3.5], eval_env
+        env.close()
+    given = DelayedExperimentManager(
+        argparse.Namespace(), "sac", "Pendulum-v1", str(tmp_path), config=str(conf), n_timesteps=10,
+        eval_env_kwargs={"g": 7.0},
+    )  # fmt: skip
+    given.setup_experiment()
+    assert given.create_envs(1, eval_env=True, no_log=True).get_attr("g") == [7.0]  # an explicit choice stays

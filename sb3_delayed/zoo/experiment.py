@@ -59,6 +59,13 @@ class DelayedExperimentManager(ExperimentManager):
         self.saved_config: dict[str, Any] = {}
         DelayedExperimentManager.last_instance = self
 
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        # rl-zoo gives the evaluation env the entry's ``env_kwargs`` only when --env-kwargs is also on the
+        # command line: with them in the hyperparameter file alone, it evaluates on the default env
+        if eval_env and self._eval_env_kwargs_args is None:
+            self.eval_env_kwargs = self.env_kwargs
+        return super().create_envs(n_envs, eval_env=eval_env, no_log=no_log)
+
     def _entry_name(self) -> str:
         return f"{self.config}: entry {self.env_name.gym_id!r}"
 
