@@ -579,6 +579,40 @@ def _normalised_text(norm: dict[str, Normaliser] | None = None) -> str:
     return f"0 = random policy, 1 = {best} (normalisers.csv)"
 
 
+def _plot_per_env(
+    histories: Histories,
+    envs: list[str],
+    path: Path,
+    reps: int,
+    colors: dict[str, str] | None,
+    baseline: str,
+    measure: Callable[[EvalHistory, int], float | None],
+    ylabel: str,
+    title: str,
+) -> None:
+    """One panel per env of ``envs``: each arm's mean ``measure`` against training steps with its CI."""
+    plt = _pyplot()
+    colors = colors or arm_colors(_arms_of(histories), baseline)
+    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8), squeeze=False)
+    for ax, env_id in zip(axes[0], envs, strict=True):
+        for arm in arm_order(histories[env_id], baseline):
+            c = curve(histories[env_id][arm], reps, measure)
+            if not len(c["steps"]):
+                continue
+            label = f"{arm} ({_seeds_text(c['n'])}, to {format_steps(int(c['steps'].max()))} steps)"
+            ax.plot(c["steps"], c["mean"], label=label, color=colors.get(arm))
+            ax.fill_between(c["steps"], c["low"], c["high"], alpha=0.25, color=colors.get(arm))
+        ax.set_title(env_id)
+        ax.set_xlabel("training steps (environment steps)")
+        ax.xaxis.set_major_formatter(_steps_formatter())
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    _save_figure(fig, path)
+    plt.close(fig)
+
+
 def plot_curves(
     histories: Histories,
     path: Path,
@@ -587,26 +621,11 @@ def plot_curves(
     baseline: str = DEFAULT_BASELINE,
 ) -> None:
     """``curves.png``: per env, each arm's mean evaluation return against training steps with its CI."""
-    plt = _pyplot()
-    colors = colors or arm_colors(_arms_of(histories), baseline)
-    envs = sorted(histories)
-    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8), squeeze=False)
-    for ax, env_id in zip(axes[0], envs, strict=True):
-        for arm in arm_order(histories[env_id], baseline):
-            c = curve(histories[env_id][arm], reps)
-            label = f"{arm} ({_seeds_text(c['n'])}, to {format_steps(int(c['steps'].max()))} steps)"
-            color = colors.get(arm)
-            ax.plot(c["steps"], c["mean"], label=label, color=color)
-            ax.fill_between(c["steps"], c["low"], c["high"], alpha=0.25, color=color)
-        ax.set_title(env_id)
-        ax.set_xlabel("training steps (environment steps)")
-        ax.xaxis.set_major_formatter(_steps_formatter())
-        ax.set_ylabel("evaluation return (sum of rewards)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle("Mean evaluation return (deterministic episodes), 95% bootstrap CI over seeds", fontsize=10)
-    _save_figure(fig, path)
-    plt.close(fig)
+    _plot_per_env(
+        histories, sorted(histories), path, reps, colors, baseline, score_at,
+        "evaluation return (sum of rewards)",
+        "Mean evaluation return (deterministic episodes), 95% bootstrap CI over seeds",
+    )  # fmt: skip
 
 
 def plot_success(
@@ -623,30 +642,13 @@ def plot_success(
         for env_id in sorted(histories)
         if any(h.successes for runs in histories[env_id].values() for h in runs.values())
     ]
-    if not envs:
-        return False
-    plt = _pyplot()
-    colors = colors or arm_colors(_arms_of(histories), baseline)
-    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8), squeeze=False)
-    for ax, env_id in zip(axes[0], envs, strict=True):
-        for arm in arm_order(histories[env_id], baseline):
-            c = curve(histories[env_id][arm], reps, success_at)
-            if not len(c["steps"]):
-                continue
-            label = f"{arm} ({_seeds_text(c['n'])}, to {format_steps(int(c['steps'].max()))} steps)"
-            ax.plot(c["steps"], c["mean"], label=label, color=colors.get(arm))
-            ax.fill_between(c["steps"], c["low"], c["high"], alpha=0.25, color=colors.get(arm))
-        ax.set_title(env_id)
-        ax.set_xlabel("training steps (environment steps)")
-        ax.xaxis.set_major_formatter(_steps_formatter())
-        ax.set_ylabel("success rate of the evaluation episodes")
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle("Mean success rate (deterministic episodes), 95% bootstrap CI over seeds", fontsize=10)
-    _save_figure(fig, path)
-    plt.close(fig)
-    return True
+    if envs:
+        _plot_per_env(
+            histories, envs, path, reps, colors, baseline, success_at,
+            "success rate of the evaluation episodes",
+            "Mean success rate (deterministic episodes), 95% bootstrap CI over seeds",
+        )  # fmt: skip
+    return bool(envs)
 
 
 def plot_aggregate(
