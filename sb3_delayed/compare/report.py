@@ -640,7 +640,7 @@ def plot_success(
     envs = [
         env_id
         for env_id in sorted(histories)
-        if any(h.successes for runs in histories[env_id].values() for h in runs.values())
+        if any(h.reports_success for runs in histories[env_id].values() for h in runs.values())
     ]
     if envs:
         _plot_per_env(

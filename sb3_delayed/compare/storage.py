@@ -150,16 +150,21 @@ class EvalHistory:
             successes=[[float(s) for s in row] for row in data.get("successes", [])],
         )
 
+    @property
+    def reports_success(self) -> bool:
+        """Whether every evaluation has its episodes' successes."""
+        return len(self.successes) == len(self.timesteps) > 0
+
     def success_rate(self, index: int) -> float | None:
         """Share of the episodes of evaluation ``index`` that succeeded; ``None`` without successes."""
-        if len(self.successes) != len(self.timesteps) or not self.successes[index]:
+        if not self.reports_success or not self.successes[index]:
             return None
         return float(np.mean(self.successes[index]))
 
     def to_csv_text(self) -> str:
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
-        with_successes = len(self.successes) == len(self.timesteps) and len(self.successes) > 0
+        with_successes = self.reports_success
         writer.writerow(HISTORY_COLUMNS + (SUCCESS_COLUMNS if with_successes else ()))
         for index, (steps, returns, lengths, wall) in enumerate(
             zip(self.timesteps, self.results, self.ep_lengths, self.wall_time_s, strict=True)

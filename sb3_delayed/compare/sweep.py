@@ -246,9 +246,9 @@ class RelativePathsLog(io.TextIOBase):
     (rl-zoo prints absolute paths), so that a results folder's logs name paths relative to where the
     command ran and read the same on every machine."""
 
-    def __init__(self, handle: Any, root: Path | None = None) -> None:
+    def __init__(self, handle: Any) -> None:
         self.handle = handle
-        self.prefix = str(Path.cwd() if root is None else root) + os.sep
+        self.prefix = str(Path.cwd()) + os.sep
 
     def writable(self) -> bool:
         return True

@@ -97,16 +97,24 @@ def constructor_parameters(algo_class: type) -> set[str]:
     :param algo_class: an SB3 algorithm class
     :return: the parameter names
     """
-    names: set[str] = set()
+    named = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    names = {p.name for p in _constructor_chain(algo_class) if p.kind in named}
+    names.discard("self")
+    return names
+
+
+def _constructor_chain(algo_class: type) -> list[inspect.Parameter]:
+    """The parameters of the ``__init__`` methods up ``algo_class``'s hierarchy, the nearest class first,
+    following ``**kwargs`` up to the first ``__init__`` without them."""
+    chain: list[inspect.Parameter] = []
     for cls in algo_class.__mro__:
         if "__init__" not in vars(cls):
             continue
-        parameters = inspect.signature(vars(cls)["__init__"]).parameters.values()
-        names.update(p.name for p in parameters if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY))
+        parameters = list(inspect.signature(vars(cls)["__init__"]).parameters.values())
+        chain += parameters
         if not any(p.kind is p.VAR_KEYWORD for p in parameters):
             break
-    names.discard("self")
-    return names
+    return chain
 
 
 def check_hyperparameter_names(
@@ -145,15 +153,9 @@ def constructor_defaults(algo_class: type) -> dict[str, Any]:
     :return: parameter name -> default
     """
     defaults: dict[str, Any] = {}
-    for cls in algo_class.__mro__:
-        if "__init__" not in vars(cls):
-            continue
-        parameters = inspect.signature(vars(cls)["__init__"]).parameters.values()
-        for p in parameters:
-            if p.default is not p.empty:
-                defaults.setdefault(p.name, p.default)
-        if not any(p.kind is p.VAR_KEYWORD for p in parameters):
-            break
+    for p in _constructor_chain(algo_class):
+        if p.default is not p.empty:
+            defaults.setdefault(p.name, p.default)
     return defaults
 
 
