@@ -124,6 +124,21 @@ def test_entries_and_the_matched_discount():
     assert entry_differences({"tau": 0.01}, {"tau": 0.02}) == {"tau": (0.01, 0.02)}
 
 
+def test_one_sac_file_serves_both_arms(tiny_conf: Path):
+    # rl-zoo's published SAC entries name `gamma` alone: GSAC takes it for every level, the matched SAC
+    # arm resolves from the default criterion of those discounts
+    sac_file = tiny_conf / "sac.yml"
+    sac_file.write_text(TINY + "  gamma: 0.98\n")
+    files = {"sac": sac_file, "gsac": sac_file}
+    arms = parse_arms(["sac", "gsac:criterion_origin=episode@episode", "sac:matched"])
+    entries, notes = arm_entries(arms, "Pendulum-v1", files)
+    assert entries["episode"] == {**entries["sac"], "criterion_origin": "episode"}
+    assert entries["sac_matched"]["gamma"] == pytest.approx(
+        DelayedDiscount([0.98, 0.98], [1.0, 0.2]).matched_gamma(), abs=1e-6
+    )
+    assert "read the same entry apart from GSAC's own keys" in notes[0]
+
+
 def test_entries_that_differ_are_refused_by_name(tiny_conf: Path):
     (tiny_conf / "gsac.yml").write_text(TINY.replace("batch_size: 32", "batch_size: 64") + "  delay: 1\n")
     files = {"sac": tiny_conf / "sac.yml", "gsac": tiny_conf / "gsac.yml"}

@@ -311,3 +311,24 @@ def test_success_rate_where_the_env_reports_it(tmp_path: Path):
     assert rates[("Reach-v0", 200)]["n_seeds"] == 2
     assert (tmp_path / "success.png").stat().st_size > 0
     assert "| 200 | Reach-v0 | success_rate | 0.75 [" in (tmp_path / "summary.md").read_text()
+
+
+def test_episode_lengths_and_the_share_ended_before_the_time_limit(tmp_path: Path):
+    # MountainCarContinuous-v0 is registered with a 999-step limit; Plain-v0 is not registered
+    limit = report.time_limit("MountainCarContinuous-v0")
+    assert limit == 999 and report.time_limit("Plain-v0") is None
+    lengths = {0: [999, 999, 999, 999], 1: [120, 999, 200, 999], 2: [100, 140, 999, 999]}  # at 200 steps
+    for seed, last in lengths.items():
+        for env_id in ("MountainCarContinuous-v0", "Plain-v0"):
+            history = EvalHistory([100, 200], [[0.0] * 4] * 2, [[999] * 4, last], [1.0, 2.0])
+            history.save_csv(tmp_path / "runs" / env_id / "ref" / f"seed_{seed}" / "evaluations.csv")
+    rows = report.make_report(tmp_path, budgets=[200], reps=200, baseline="ref")
+    values = {(r["scope"], r["metric"]): r for r in rows if r["budget"] == 200}
+    car = "MountainCarContinuous-v0"
+    mean_lengths = [np.mean(v) for v in lengths.values()]
+    assert values[(car, "mean_length")]["value"] == pytest.approx(np.mean(mean_lengths))
+    assert values[(car, "ended_share")]["value"] == pytest.approx(np.mean([0, 0.5, 0.5]))
+    # the arrival step: over the seeds where an episode ended (seed 0's none did)
+    assert values[(car, "ended_length")]["value"] == pytest.approx(np.mean([160, 120]))
+    assert values[(car, "ended_length")]["n_seeds"] == 2
+    assert ("Plain-v0", "mean_length") in values and ("Plain-v0", "ended_share") not in values

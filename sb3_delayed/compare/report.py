@@ -8,6 +8,9 @@ can be the baseline.
   reports success (``info["is_success"]``, or ``info["success"]`` as gymnasium-robotics' mazes do, at an
   episode's end), the success rate of the evaluation episodes the same way (``success.png``) and in the
   summary (``success_rate``).
+- Per env, how the evaluation episodes end: their mean length (``mean_length``) and, where the env has a
+  registered time limit, the share that ended before it (``ended_share``: by termination, a pay-once
+  task's arrival or a fall) with the mean length of those (``ended_length``: the arrival step).
 - Aggregate over envs at each budget (50k, 100k and every multiple of 100k reached, or the budgets
   asked for): IQM, mean and optimality gap of normalised scores with stratified-bootstrap 95% CIs, and
   the probability of improvement of each arm over the baseline with its CI (``aggregate.png``).
@@ -47,7 +50,9 @@ from sb3_delayed.compare.storage import EvalHistory, atomic_save, atomic_write_t
 DEFAULT_BASELINE = "sac"
 SUMMARY_COLUMNS = ("budget", "scope", "metric", "arm", "n_seeds", "n_envs", "value", "ci_low", "ci_high")
 #: the metrics of one env (not normalised, not aggregated over envs)
-PER_ENV_METRICS = ("mean_return", "mean_return_to_budget", "success_rate")
+PER_ENV_METRICS = (
+    "mean_return", "mean_return_to_budget", "success_rate", "mean_length", "ended_share", "ended_length"
+)  # fmt: skip
 PROFILE_COLUMNS = ("budget", "scope", "arm", "n_seeds", "n_envs", "tau", "value", "ci_low", "ci_high")
 SAMPLE_EFFICIENCY_COLUMNS = ("steps", "scope", "arm", "n_seeds", "n_envs", "value", "ci_low", "ci_high")
 #: the aggregate metrics of normalised scores, each with its rliable estimator's name
@@ -192,6 +197,46 @@ def success_at(history: EvalHistory, budget: int) -> float | None:
     if budget in history.timesteps:
         return history.success_rate(history.timesteps.index(budget))
     return None
+
+
+def lengths_at(history: EvalHistory, budget: int) -> np.ndarray | None:
+    """Lengths of the evaluation episodes at exactly ``budget`` steps, ``None`` before the run reached it."""
+    if budget in history.timesteps:
+        return np.asarray(history.ep_lengths[history.timesteps.index(budget)], dtype=np.float64)
+    return None
+
+
+def time_limit(env_id: str) -> int | None:
+    """The registered time limit (``max_episode_steps``) of ``env_id``, ``None`` when it has none or the id is
+    not registered in this process."""
+    import gymnasium as gym
+
+    try:
+        return gym.spec(env_id).max_episode_steps
+    except gym.error.Error:
+        return None
+
+
+def length_metrics(limit: int | None):
+    """``(metric, per_run)`` pairs of the episode lengths: ``mean_length`` and, with a time ``limit``,
+    ``ended_share`` (share of episodes shorter than ``limit``) and ``ended_length`` (their mean length;
+    ``None`` for a run where none ended)."""
+
+    def mean_length(history: EvalHistory, budget: int) -> float | None:
+        lengths = lengths_at(history, budget)
+        return None if lengths is None else float(lengths.mean())
+
+    def ended_share(history: EvalHistory, budget: int) -> float | None:
+        lengths = lengths_at(history, budget)
+        return None if lengths is None else float(np.mean(lengths < limit))
+
+    def ended_length(history: EvalHistory, budget: int) -> float | None:
+        lengths = lengths_at(history, budget)
+        ended = None if lengths is None else lengths[lengths < limit]
+        return None if ended is None or len(ended) == 0 else float(ended.mean())
+
+    pairs = [("mean_length", mean_length)]
+    return pairs if limit is None else pairs + [("ended_share", ended_share), ("ended_length", ended_length)]
 
 
 def mean_over_evaluations(history: EvalHistory, budget: int) -> float | None:
@@ -400,10 +445,12 @@ def per_env_rows(
     """
     Per env and arm: ``mean_return`` (evaluation return at the budget) and ``mean_return_to_budget``
     (mean of all evaluations up to the budget, a sample-efficiency measure less noisy than one
-    evaluation), and ``success_rate`` where the env reports success, each the mean over the seeds that
-    reached the budget, with a bootstrap CI.
+    evaluation), ``success_rate`` where the env reports success, and the episode lengths
+    (``length_metrics``), each the mean over the seeds that reached the budget (``ended_length``: over the
+    seeds with an episode that ended), with a bootstrap CI.
     """
     rows = []
+    limits = {env_id: time_limit(env_id) for env_id in histories}
     for budget in budgets:
         for env_id in sorted(histories):
             for arm in arm_order(histories[env_id], baseline):
@@ -411,6 +458,7 @@ def per_env_rows(
                     ("mean_return", score_at),
                     ("mean_return_to_budget", mean_over_evaluations),
                     ("success_rate", success_at),
+                    *length_metrics(limits[env_id]),
                 ):
                     values = [per_run(h, budget) for h in histories[env_id][arm].values()]
                     values = np.array([v for v in values if v is not None])
