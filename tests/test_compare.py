@@ -288,6 +288,7 @@ def test_compare_writes_the_report_from_any_folder(tmp_path: Path, tiny_conf: Pa
     [
         (["{tmp}"], "holds no evaluation history"),
         (["{tmp}", "--best-scores", "Hopper-v5"], "--best-scores expects KEY=VALUE"),
+        (["{tmp}", "--gym-packages", "no_such_package"], "No module named 'no_such_package'"),
     ],
 )
 def test_report_errors_are_one_line(argv, message, capsys, tmp_path):

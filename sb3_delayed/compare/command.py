@@ -125,14 +125,21 @@ def add_report_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--best-scores", nargs="*", default=[], metavar="ENV=SCORE", help="the 1 of an env")
     parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
     parser.add_argument(
+        "--gym-packages", nargs="*", default=[], help="modules to import (their envs' time limits)"
+    )
+    parser.add_argument(
         "--out", default=None, help="figures and summaries go here (default: the results folder)"
     )
 
 
 def run_report(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
     """``make_report`` with the parsed options of :func:`add_report_arguments`; prints the summary."""
+    import importlib
+
     from sb3_delayed.compare.report import make_report, summary_markdown
 
+    for package in args.gym_packages:
+        importlib.import_module(package)
     best = {env: float(score) for env, score in _key_values(args.best_scores, "--best-scores").items()}
     rows = make_report(
         args.results_dir,
