@@ -28,7 +28,7 @@ from sb3_delayed.compare.arms import (
 )
 from sb3_delayed.compare.runs import claim_run, release_claim
 from sb3_delayed.compare.storage import EvalHistory, read_json
-from sb3_delayed.compare.sweep import arm_entries
+from sb3_delayed.compare.sweep import arm_entries, config_files
 from sb3_delayed.discount import DelayedDiscount
 
 TINY = """Pendulum-v1:
@@ -137,6 +137,11 @@ def test_one_sac_file_serves_both_arms(tiny_conf: Path):
         DelayedDiscount([0.98, 0.98], [1.0, 0.2]).matched_gamma(), abs=1e-6
     )
     assert "read the same entry apart from GSAC's own keys" in notes[0]
+    # --conf-dir rl_zoo3: rl-zoo's published files, its sac.yml for GSAC too
+    published = config_files({"sac", "gsac"}, "rl_zoo3", None)
+    assert published["sac"] == published["gsac"] and published["sac"].parent.name == "hyperparams"
+    entries, _ = arm_entries(parse_arms(["sac", "gsac"]), "MountainCarContinuous-v0", published)
+    assert entries["gsac"] == entries["sac"] and entries["sac"]["gamma"] == 0.9999
 
 
 def test_entries_that_differ_are_refused_by_name(tiny_conf: Path):

@@ -45,7 +45,10 @@ def compare_parser() -> argparse.ArgumentParser:
     parser.add_argument("--steps", nargs="+", type=int, required=True, help="budgets, reached in turn")
     parser.add_argument("--results-dir", default="compare", help="the comparison's folder (default: compare)")
     parser.add_argument(
-        "--conf-dir", default=None, help="folder of <algo>.yml zoo files (default: shipped; 'paper': presets)"
+        "--conf-dir",
+        default=None,
+        help="folder of <algo>.yml zoo files (default: shipped; 'paper': presets; 'rl_zoo3': rl-zoo's"
+        " published files, its sac.yml for gsac too)",
     )
     parser.add_argument(
         "--conf-file", nargs="*", default=[], metavar="ALGO=PATH", help="a zoo file for one algorithm"

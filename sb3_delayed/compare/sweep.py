@@ -43,6 +43,8 @@ from sb3_delayed.compare.storage import (
     run_dir,
 )
 
+#: ``conf_dir`` naming rl-zoo's published hyperparameter files
+PUBLISHED = "rl_zoo3"
 #: Keys of an entry that decide what is compared, not how an algorithm learns: never compared.
 _RUN_KEYS = frozenset({"n_timesteps"})
 
@@ -51,14 +53,21 @@ def config_files(
     algos: set[str], conf_dir: str | Path | None, conf_files: dict[str, str] | None
 ) -> dict[str, Path]:
     """The hyperparameter file of each algorithm: ``conf_files[algo]``, else ``<conf_dir>/<algo>.yml``
-    (default: the shipped ``zoo_hyperparams``; ``"paper"``: the shipped paper presets)."""
+    (default: the shipped ``zoo_hyperparams``; ``"paper"``: the shipped paper presets; ``"rl_zoo3"``:
+    rl-zoo's published files, its ``sac.yml`` for GSAC too, so both arms read SAC's tuned entry)."""
     from sb3_delayed.zoo import hyperparams_dir
 
     shipped = hyperparams_dir()
-    folder = shipped / "paper" if conf_dir == "paper" else Path(conf_dir) if conf_dir else shipped
+    if conf_dir == PUBLISHED:
+        import rl_zoo3
+
+        folder = Path(rl_zoo3.__file__).parent / "hyperparams"
+    else:
+        folder = shipped / "paper" if conf_dir == "paper" else Path(conf_dir) if conf_dir else shipped
     files = {}
     for algo in sorted(algos):
-        path = Path((conf_files or {}).get(algo) or folder / f"{algo}.yml")
+        name = "sac" if conf_dir == PUBLISHED and algo == "gsac" else algo
+        path = Path((conf_files or {}).get(algo) or folder / f"{name}.yml")
         if not path.is_file():
             raise ArmError(
                 f"no hyperparameter file for {algo!r}: {path} does not exist (give --conf-file {algo}=PATH)"
@@ -454,7 +463,8 @@ def compare(
     :param seeds: seeds of every (env, arm)
     :param steps: budgets; every run reaches each in turn
     :param results_dir: the comparison's folder (``sb3_delayed.compare.storage`` has its layout)
-    :param conf_dir: folder of ``<algo>.yml`` rl-zoo files (default: the shipped ones; ``"paper"``: presets)
+    :param conf_dir: folder of ``<algo>.yml`` rl-zoo files (default: the shipped ones; ``"paper"``: presets;
+        ``"rl_zoo3"``: rl-zoo's published files, see ``config_files``)
     :param conf_files: ``{algo: path}`` files replacing those of ``conf_dir``
     :param env_kwargs: keyword arguments of every env (merged into the entries' ``env_kwargs``)
     :param overrides: hyperparameters set for every arm (under each arm's own overrides)
