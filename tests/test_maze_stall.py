@@ -59,7 +59,7 @@ def test_stall_measurements_of_a_tiny_model(tmp_path):
         [float(v) for v in values["policy_levels"].split()], np.median(own, 0), rtol=1e-3
     )
     assert int(values["states"]) == len(margins)
-    assert float(values["alpha"]) == pytest.approx(float(model.log_ent_coef.exp()), rel=1e-5)
+    assert float(values["alpha"]) == pytest.approx(float(model.log_ent_coef.detach().exp()), rel=1e-5)
 
 
 def test_values_over_the_elapsed_step_of_a_time_indexed_model():
