@@ -217,7 +217,7 @@ def time_limit(env_id: str) -> int | None:
         return None
 
 
-def length_metrics(limit: int | None):
+def length_metrics(limit: int | None) -> list[tuple[str, Callable[[EvalHistory, int], float | None]]]:
     """``(metric, per_run)`` pairs of the episode lengths: ``mean_length`` and, with a time ``limit``,
     ``ended_share`` (share of episodes shorter than ``limit``) and ``ended_length`` (their mean length;
     ``None`` for a run where none ended)."""
