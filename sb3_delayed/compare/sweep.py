@@ -55,15 +55,16 @@ def config_files(
     """The hyperparameter file of each algorithm: ``conf_files[algo]``, else ``<conf_dir>/<algo>.yml``
     (default: the shipped ``zoo_hyperparams``; ``"paper"``: the shipped paper presets; ``"rl_zoo3"``:
     rl-zoo's published files, its ``sac.yml`` for GSAC too, so both arms read SAC's tuned entry)."""
-    from sb3_delayed.zoo import hyperparams_dir
+    from sb3_delayed.zoo.hyperparams import PAPER_CONFIG, hyperparams_dir
 
-    shipped = hyperparams_dir()
     if conf_dir == PUBLISHED:
         import rl_zoo3
 
         folder = Path(rl_zoo3.__file__).parent / "hyperparams"
+    elif conf_dir == PAPER_CONFIG:
+        folder = hyperparams_dir() / PAPER_CONFIG
     else:
-        folder = shipped / "paper" if conf_dir == "paper" else Path(conf_dir) if conf_dir else shipped
+        folder = Path(conf_dir) if conf_dir else hyperparams_dir()
     files = {}
     for algo in sorted(algos):
         name = "sac" if conf_dir == PUBLISHED and algo == "gsac" else algo
