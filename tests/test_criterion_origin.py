@@ -286,6 +286,18 @@ def test_a_rising_criterion_warns_once_on_a_paid_termination(kwargs, warns, recw
         assert "TimeFeatureWrapper" in messages[0]  # the measured alternative, named
 
 
+@pytest.mark.parametrize("limit", [50, 200])
+def test_the_warning_states_the_rise_within_the_env_time_limit(limit, recwarn):
+    env = gym.wrappers.TimeLimit(PaidOnceEnv(length=3), max_episode_steps=limit)
+    model = GSAC("MlpPolicy", env, learning_starts=4, policy_kwargs=NET)
+    model.learn(12)
+    messages = [str(w.message) for w in recwarn if "ended by termination" in str(w.message)]
+    assert len(messages) == 1 and "step 88" in messages[0]
+    eta = model.discount.eta(limit)
+    within = f"{eta[limit - 1] / eta[0]:.3g} times at the last step of the time limit, {limit}"
+    assert (within in messages[0]) == (limit <= 88)  # said only where the limit comes before the peak
+
+
 def test_no_warning_without_a_paid_termination(recwarn):
     for env in (PaidOnceEnv(length=3, reward=0.0), PaidOnceEnv(length=50, time_limit=3)):
         GSAC("MlpPolicy", env, learning_starts=4, policy_kwargs=NET).learn(12)

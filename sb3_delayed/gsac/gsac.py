@@ -525,6 +525,10 @@ class GSAC(SAC):
             eta = self.discount.eta(TIME_INDEX_HORIZON)
             peak = int(np.argmax(eta >= eta.max() * (1.0 - 1e-12)))  # the first of tied maxima
             reward = float(rewards[0])
+            rise = f"until step {peak} ({eta[peak] / eta[0]:.3g} times its weight at step 0"
+            limit = self._env_time_limit()
+            if limit is not None and limit <= peak:  # the env ends the episode before the peak
+                rise += f"; {eta[limit - 1] / eta[0]:.3g} times at the last step of the time limit, {limit}"
             effect = (
                 "a reward paid once at the end looks better the later it comes, so a stationary GSAC may "
                 "postpone it"
@@ -534,7 +538,7 @@ class GSAC(SAC):
             )
             warnings.warn(
                 f"GSAC: an episode ended by termination with reward {reward:.4g}, and the criterion rises "
-                f"until step {peak} ({eta[peak] / eta[0]:.3g} times its weight at step 0): {effect}. "
+                f"{rise}): {effect}. "
                 "criterion_origin='episode' counts the criterion from the episode start up to its end, time "
                 "limit included: the one GSAC option measured to arrive on the terminating mazes (late, "
                 "where the criterion weighs the arrival most). SAC with the time left observed (rl-zoo's "
@@ -544,6 +548,14 @@ class GSAC(SAC):
                 stacklevel=2,
             )
             self._unchecked_from = None
+
+    def _env_time_limit(self) -> int | None:
+        """The longest time limit (gymnasium's ``TimeLimit``) of the envs, None where none has one."""
+        env = self.env
+        if env is None or not env.has_attr("_max_episode_steps"):
+            return None
+        limits = [int(limit) for limit in env.get_attr("_max_episode_steps") if limit is not None]
+        return max(limits) if limits else None
 
     def _time_indexed_env(self, env: VecEnv) -> VecEnv:
         """``env`` with the elapsed-step feature (``criterion_origin="episode"``)."""
