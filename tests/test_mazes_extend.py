@@ -2,6 +2,7 @@
 summary of either budget."""
 
 import csv
+import itertools
 import json
 import sys
 from pathlib import Path
@@ -159,8 +160,18 @@ def test_comparison_with_the_defaults_matches_scipy():
     assert row["difference"] == pytest.approx(x.mean() - y.mean())
     assert row["mann_whitney_p"] == pytest.approx(stats.mannwhitneyu(x, y, alternative="greater").pvalue)
     assert 0 < row["permutation_p"] < 0.1
+    # paired by run: of the 2^6 sign patterns of d = x - y (two zeros), 4 reach the observed mean
+    d = x - y
+    flips = np.array(list(itertools.product([1, -1], repeat=6)))
+    assert row["paired_runs"] == 6
+    assert row["paired_permutation_p"] == pytest.approx(np.mean((flips * d).mean(1) >= d.mean() - 1e-12))
+    assert row["paired_permutation_p"] == pytest.approx(4 / 64)
     table = maze_summary.comparison_markdown([row], mazes.ALGO_NAMES).splitlines()
     assert any(line.startswith("| SAC (gamma 0.997) | 6 / 6 | 1.000 | 0.583 | +0.417 |") for line in table)
+    assert any(line.endswith("| 6 | 0.062 |") for line in table)
+    fewer = {**runs, ("SMaze", "sac_g997"): mixed[:2]}  # pairs only the runs both arms have
+    (row_fewer,) = maze_summary.comparison_rows(fewer, cells, ARMS, "gsac_mass", n_resamples=2000)
+    assert row_fewer["runs"] == "6 / 5" and row_fewer["paired_runs"] == 5
     without_reference = {k: v for k, v in runs.items() if k[1] != "gsac_mass"}
     assert maze_summary.comparison_rows(without_reference, cells, ARMS, "gsac_mass") == []
     # against the other reference arm: the same test from its side

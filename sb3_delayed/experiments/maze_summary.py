@@ -108,27 +108,44 @@ def comparison_rows(
     """Per arm of ``arms`` other than ``reference``, over every run of both mazes: the
     per-run share of the contested cells' episodes reaching the best goal, the difference of means
     (reference minus arm) and one-sided p-values that the reference's runs reach it more often (a
-    permutation test of that difference and a Mann-Whitney U test)."""
+    permutation test of that difference and a Mann-Whitney U test), and over the runs both arms have
+    (the same maze and seed) the same test paired by run (random sign flips of the paired differences)."""
     from scipy import stats
 
-    def per_run(algo: str) -> list[float] | None:
+    def per_run(algo: str) -> dict[str, float] | None:
         labelled = runs_of_both_mazes(runs, contested, algo)
         if labelled is None:
             return None
-        return [run_metrics(grid, cells).get("contested_best", np.nan) for _, grid, cells in labelled]
+        return {
+            label: run_metrics(grid, cells).get("contested_best", np.nan) for label, grid, cells in labelled
+        }
+
+    def mean_difference(a: np.ndarray, b: np.ndarray, axis: int) -> np.ndarray:
+        return np.mean(a, axis=axis) - np.mean(b, axis=axis)
 
     ours = per_run(reference)
     rows: list[dict[str, Any]] = []
-    if ours is None or not np.all(np.isfinite(ours)):
+    if ours is None or not np.all(np.isfinite(list(ours.values()))):
         return rows
     for algo in arms:
         theirs = per_run(algo) if algo != reference else None
-        if theirs is None or not np.all(np.isfinite(theirs)):
+        if theirs is None or not np.all(np.isfinite(list(theirs.values()))):
             continue
-        x, y = np.array(ours), np.array(theirs)
+        x, y = np.array(list(ours.values())), np.array(list(theirs.values()))
+        shared = [label for label in ours if label in theirs]
+        x_paired, y_paired = np.array([ours[k] for k in shared]), np.array([theirs[k] for k in shared])
+        paired = stats.permutation_test(  # swaps within each pair: exact while 2^pairs <= n_resamples
+            (x_paired, y_paired),
+            mean_difference,
+            permutation_type="samples",
+            alternative="greater",
+            n_resamples=n_resamples,
+            vectorized=True,
+            random_state=0,
+        )
         permutation = stats.permutation_test(
             (x, y),
-            lambda a, b, axis: np.mean(a, axis=axis) - np.mean(b, axis=axis),
+            mean_difference,
             alternative="greater",
             n_resamples=n_resamples,
             vectorized=True,
@@ -145,6 +162,8 @@ def comparison_rows(
                 "difference": float(x.mean() - y.mean()),
                 "permutation_p": float(permutation.pvalue),
                 "mann_whitney_p": float(mann_whitney.pvalue) if mann_whitney is not None else 1.0,
+                "paired_runs": len(shared),
+                "paired_permutation_p": float(paired.pvalue),
             }
         )
     return rows
@@ -159,12 +178,13 @@ def comparison_markdown(rows: list[dict[str, Any]], arm_names: dict[str, str]) -
         f"\nAgainst {reference}, both mazes: share of a run's contested-cell episodes that reach the best "
         f"goal, mean over runs; one-sided p-values that {reference} reaches it more often:\n\n",
         f"| arm | runs ({reference} / arm) | {reference} | arm | difference | permutation p "
-        "| Mann-Whitney p |\n|---|---|---|---|---|---|---|\n",
+        "| Mann-Whitney p | paired runs | paired permutation p |\n|---|---|---|---|---|---|---|---|---|\n",
     ]
     for row in rows:
         lines.append(
             f"| {arm_names[row['algo']]} | {row['runs']} | {row['reference_mean']:.3f} | {row['mean']:.3f} "
-            f"| {row['difference']:+.3f} | {row['permutation_p']:.2g} | {row['mann_whitney_p']:.2g} |\n"
+            f"| {row['difference']:+.3f} | {row['permutation_p']:.2g} | {row['mann_whitney_p']:.2g} "
+            f"| {row['paired_runs']} | {row['paired_permutation_p']:.2g} |\n"
         )
     return "".join(lines)
 
