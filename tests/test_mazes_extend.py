@@ -172,6 +172,11 @@ def test_comparison_with_the_defaults_matches_scipy():
     fewer = {**runs, ("SMaze", "sac_g997"): mixed[:2]}  # pairs only the runs both arms have
     (row_fewer,) = maze_summary.comparison_rows(fewer, cells, ARMS, "gsac_mass", n_resamples=2000)
     assert row_fewer["runs"] == "6 / 5" and row_fewer["paired_runs"] == 5
+    disjoint = {**runs, **{(maze, "sac_g997"): [(9, grid([1.0, 0.0]))] for maze in mazes.MAZES}}
+    (row_disjoint,) = maze_summary.comparison_rows(disjoint, cells, ARMS, "gsac_mass", n_resamples=2000)
+    assert row_disjoint["paired_runs"] == 0 and np.isnan(row_disjoint["paired_permutation_p"])
+    last_line = maze_summary.comparison_markdown([row_disjoint], mazes.ALGO_NAMES).splitlines()[-1]
+    assert last_line.endswith("| 0 | - |")
     without_reference = {k: v for k, v in runs.items() if k[1] != "gsac_mass"}
     assert maze_summary.comparison_rows(without_reference, cells, ARMS, "gsac_mass") == []
     # against the other reference arm: the same test from its side

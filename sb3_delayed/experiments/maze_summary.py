@@ -134,15 +134,17 @@ def comparison_rows(
         x, y = np.array(list(ours.values())), np.array(list(theirs.values()))
         shared = [label for label in ours if label in theirs]
         x_paired, y_paired = np.array([ours[k] for k in shared]), np.array([theirs[k] for k in shared])
-        paired = stats.permutation_test(  # swaps within each pair: exact while 2^pairs <= n_resamples
-            (x_paired, y_paired),
-            mean_difference,
-            permutation_type="samples",
-            alternative="greater",
-            n_resamples=n_resamples,
-            vectorized=True,
-            random_state=0,
-        )
+        paired_p = np.nan  # no test without two runs in common
+        if len(shared) >= 2:
+            paired_p = stats.permutation_test(  # swaps within each pair: exact while 2^pairs <= n_resamples
+                (x_paired, y_paired),
+                mean_difference,
+                permutation_type="samples",
+                alternative="greater",
+                n_resamples=n_resamples,
+                vectorized=True,
+                random_state=0,
+            ).pvalue
         permutation = stats.permutation_test(
             (x, y),
             mean_difference,
@@ -163,7 +165,7 @@ def comparison_rows(
                 "permutation_p": float(permutation.pvalue),
                 "mann_whitney_p": float(mann_whitney.pvalue) if mann_whitney is not None else 1.0,
                 "paired_runs": len(shared),
-                "paired_permutation_p": float(paired.pvalue),
+                "paired_permutation_p": float(paired_p),
             }
         )
     return rows
@@ -184,9 +186,13 @@ def comparison_markdown(rows: list[dict[str, Any]], arm_names: dict[str, str]) -
         lines.append(
             f"| {arm_names[row['algo']]} | {row['runs']} | {row['reference_mean']:.3f} | {row['mean']:.3f} "
             f"| {row['difference']:+.3f} | {row['permutation_p']:.2g} | {row['mann_whitney_p']:.2g} "
-            f"| {row['paired_runs']} | {row['paired_permutation_p']:.2g} |\n"
+            f"| {row['paired_runs']} | {_p_text(row['paired_permutation_p'])} |\n"
         )
     return "".join(lines)
+
+
+def _p_text(p_value: float) -> str:
+    return "-" if np.isnan(p_value) else f"{p_value:.2g}"
 
 
 def _share_text(value: float) -> str:
