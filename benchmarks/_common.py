@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_delayed.compare.bootstrap import bootstrap_mean_ci  # noqa: F401 (re-exported for the benchmarks)
 from sb3_delayed.compare.models import kept_models, load_model, newest_checkpoints  # noqa: F401 (re-exported)
-from sb3_delayed.compare.report import bootstrap_mean_ci  # noqa: F401 (re-exported for the benchmarks)
 from sb3_delayed.compare.storage import (  # noqa: F401 (re-exported for the benchmarks)
     HISTORY_COLUMNS,
     EvalHistory,

@@ -7,10 +7,12 @@ The layers, lowest first (``docs/architecture.md`` draws them):
     0  discount                      the weighting Phi_D and its matrix Gamma
     1  tabular, gsac                 exact solvers; the deep-RL algorithm (peers, neither imports the other)
     2  envs                          gymnasium environments (tabular ones build their MDP with tabular)
-    3  evaluation, experiments       per-cell evaluation; the paper's tabular experiments
+    3  evaluation                    per-cell evaluation
     4  zoo                           rl-zoo integration, tuning, plots, the demo
-    5  cli                           the command line ``sb3-delayed``
-    6  __main__, the package         ``python -m sb3_delayed``; the public facade ``sb3_delayed``
+    5  compare                       arms x envs x seeds, resumable; the report
+    6  experiments                   the paper's experiments; the maze study's tables
+    7  cli                           the command line ``sb3-delayed``
+    8  __main__, the package         ``python -m sb3_delayed``; the public facade ``sb3_delayed``
 """
 
 from __future__ import annotations

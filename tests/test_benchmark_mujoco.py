@@ -26,7 +26,7 @@ if str(REPO_ROOT) not in sys.path:
 
 from benchmarks import _common  # noqa: E402
 from benchmarks import mujoco as runner  # noqa: E402
-from sb3_delayed.compare import report, runs  # noqa: E402
+from sb3_delayed.compare import bootstrap, report, runs, scores  # noqa: E402
 
 TINY = """
 Pendulum-v1:
@@ -400,7 +400,7 @@ def test_a_budgets_statistics_do_not_change_when_runs_go_on_past_it(tmp_path: Pa
     after = report.make_report(tmp_path, budgets=[50_000, 150_000], reps=200)
     assert [r for r in after if r["budget"] == 50_000] == before
     assert report.make_report(tmp_path, budgets=[50_000], reps=200) == before
-    short = report.truncated(report.load_histories(tmp_path), 50_000)  # what the 50k figure shows
+    short = scores.truncated(scores.load_histories(tmp_path), 50_000)  # what the 50k figure shows
     assert (
         max(h.timesteps[-1] for arms in short.values() for runs in arms.values() for h in runs.values())
         == 50_000
@@ -459,16 +459,16 @@ def test_report_takes_another_baseline(tmp_path: Path):
 def test_stratified_bootstrap_resamples_runs_within_tasks():
     # runs identical within each task: every resample gives the same statistic, the CI collapses
     constant = np.tile(np.array([[1.0, 5.0, 9.0]]), (4, 1))
-    assert report.stratified_bootstrap_ci(np.mean, constant, reps=200) == (5.0, 5.0, 5.0)
+    assert bootstrap.stratified_bootstrap_ci(np.mean, constant, reps=200) == (5.0, 5.0, 5.0)
     # one task of spread runs: the CI of the mean is the ordinary bootstrap's, inside [min, max]
     spread = np.arange(10.0)[:, None]
-    value, low, high = report.stratified_bootstrap_ci(np.mean, spread, reps=2000)
+    value, low, high = bootstrap.stratified_bootstrap_ci(np.mean, spread, reps=2000)
     assert value == 4.5 and 2.0 < low < 4.5 < high < 7.0
 
 
 def test_every_arm_has_its_own_figure_colour():
     from benchmarks._common import ARMS
-    from sb3_delayed.compare.report import arm_colors
+    from sb3_delayed.compare.scores import arm_colors
 
     colors = arm_colors(ARMS)
     assert set(colors) == set(ARMS) and len(set(colors.values())) == len(ARMS)

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sb3_delayed.compare import report
+from sb3_delayed.compare import bootstrap, figures, report
+from sb3_delayed.compare.scores import arm_colors, arm_order, time_limit
 from sb3_delayed.compare.storage import EvalHistory
 
 pytest.importorskip("rliable")
@@ -146,14 +147,14 @@ def test_a_given_best_score_normalises_its_env(results, tmp_path: Path):
 def test_performance_profile_against_numpy():
     scores = np.array([[0.1, 0.9], [0.5, 0.2], [0.7, 1.0]])
     taus = np.array([-1.0, 0.0, 0.15, 0.5, 0.95, 1.0])
-    profile, low, high = report.performance_profile(scores, taus, reps=500)
+    profile, low, high = bootstrap.performance_profile(scores, taus, reps=500)
     np.testing.assert_allclose(profile, [(scores > tau).mean() for tau in taus])
     np.testing.assert_allclose(profile, [1, 1, 5 / 6, 3 / 6, 1 / 6, 0])
     assert np.all(low <= profile + 1e-12) and np.all(profile <= high + 1e-12)
     assert low[0] == high[0] == 1.0 and low[-1] == high[-1] == 0.0
     # runs identical within each task: every resample is the same, the interval collapses
     same = np.tile([[0.2, 0.8]], (5, 1))
-    profile, low, high = report.performance_profile(same, taus, reps=200)
+    profile, low, high = bootstrap.performance_profile(same, taus, reps=200)
     np.testing.assert_array_equal(low, profile)
     np.testing.assert_array_equal(high, profile)
 
@@ -199,9 +200,9 @@ def test_iqm_ci_matches_rliable_and_the_loop_bootstrap():
 
     rng = np.random.default_rng(3)
     scores = rng.normal(size=(6, 3))
-    value, low, high = report.iqm_ci(scores, reps=2000)
+    value, low, high = bootstrap.iqm_ci(scores, reps=2000)
     assert value == pytest.approx(metrics.aggregate_iqm(scores))
-    _, loop_low, loop_high = report.stratified_bootstrap_ci(metrics.aggregate_iqm, scores, reps=2000)
+    _, loop_low, loop_high = bootstrap.stratified_bootstrap_ci(metrics.aggregate_iqm, scores, reps=2000)
     # two bootstraps of the same statistic (different draws): intervals close, not equal
     assert low == pytest.approx(loop_low, abs=0.15) and high == pytest.approx(loop_high, abs=0.15)
 
@@ -209,13 +210,13 @@ def test_iqm_ci_matches_rliable_and_the_loop_bootstrap():
 def test_every_figure_is_readable_on_its_own(results, tmp_path: Path, monkeypatch):
     folder, _ = results
     saved = {}
-    original = report._save_figure
+    original = figures._save_figure
 
     def keep(fig, path):
         saved[Path(path).name] = fig
         original(fig, path)
 
-    monkeypatch.setattr(report, "_save_figure", keep)
+    monkeypatch.setattr(figures, "_save_figure", keep)
     out = tmp_path / "out"
     report.make_report(folder, budgets=[30_000, 50_000], reps=100, baseline="ref", out_dir=out)
     names = {"curves.png", "aggregate.png", "profiles.png", "sample_efficiency.png"}
@@ -263,11 +264,11 @@ def test_any_arm_can_be_the_baseline(results, tmp_path: Path):
 
 
 def test_arm_colours_follow_a_stable_order():
-    assert report.arm_order(["b", "sac", "a"]) == ["sac", "a", "b"]
-    assert report.arm_colors(["b", "a", "base"], baseline="base") == {"base": "C0", "a": "C1", "b": "C2"}
-    many = report.arm_colors([f"arm{k:02d}" for k in range(14)], baseline="arm07")
+    assert arm_order(["b", "sac", "a"]) == ["sac", "a", "b"]
+    assert arm_colors(["b", "a", "base"], baseline="base") == {"base": "C0", "a": "C1", "b": "C2"}
+    many = arm_colors([f"arm{k:02d}" for k in range(14)], baseline="arm07")
     assert len(set(many.values())) == 14
-    assert report.arm_colors(reversed(list(many)), baseline="arm07") == many
+    assert arm_colors(reversed(list(many)), baseline="arm07") == many
 
 
 def test_the_report_command_writes_its_command_into_the_summary(results, tmp_path: Path):
@@ -315,8 +316,8 @@ def test_success_rate_where_the_env_reports_it(tmp_path: Path):
 
 def test_episode_lengths_and_the_share_ended_before_the_time_limit(tmp_path: Path):
     # MountainCarContinuous-v0 is registered with a 999-step limit; Plain-v0 is not registered
-    limit = report.time_limit("MountainCarContinuous-v0")
-    assert limit == 999 and report.time_limit("Plain-v0") is None
+    limit = time_limit("MountainCarContinuous-v0")
+    assert limit == 999 and time_limit("Plain-v0") is None
     lengths = {0: [999, 999, 999, 999], 1: [120, 999, 200, 999], 2: [100, 140, 999, 999]}  # at 200 steps
     for seed, last in lengths.items():
         for env_id in ("MountainCarContinuous-v0", "Plain-v0"):

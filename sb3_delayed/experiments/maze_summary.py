@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_delayed.compare.report import bootstrap_mean_ci
+from sb3_delayed.compare.bootstrap import bootstrap_mean_ci
 from sb3_delayed.compare.storage import atomic_save, atomic_write_text
 from sb3_delayed.evaluation import PerCellEvaluation, plot_per_cell
 from sb3_delayed.experiments.maze_geometry import MAZES, contested_cells
