@@ -200,6 +200,12 @@ def plot_aggregate(
     plt.close(fig)
 
 
+def _line_with_band(ax: Any, x: list, points: list[dict], color: str | None, label: str) -> None:
+    """One arm's ``value`` rows against ``x`` as a line, and their ``[ci_low, ci_high]`` as a band."""
+    ax.plot(x, [r["value"] for r in points], color=color, label=label)
+    ax.fill_between(x, [r["ci_low"] for r in points], [r["ci_high"] for r in points], color=color, alpha=0.2)
+
+
 def plot_profiles(
     rows: list[dict],
     path: Path,
@@ -215,14 +221,7 @@ def plot_profiles(
         points = [r for r in rows if r["arm"] == arm]
         tau = [r["tau"] for r in points]
         label = f"{arm} ({_seeds_text([points[0]['n_seeds']])} x {points[0]['n_envs']} envs)"
-        ax.plot(tau, [r["value"] for r in points], color=colors.get(arm), label=label)
-        ax.fill_between(
-            tau,
-            [r["ci_low"] for r in points],
-            [r["ci_high"] for r in points],
-            color=colors.get(arm),
-            alpha=0.2,
-        )
+        _line_with_band(ax, tau, points, colors.get(arm), label)
     ax.set_xlabel(r"normalised score $\tau$" + f" ({_normalised_text(norm)})")
     ax.set_ylabel(r"fraction of runs with score $> \tau$")
     ax.set_ylim(-0.02, 1.02)
@@ -257,14 +256,7 @@ def plot_sample_efficiency(
         points = sorted((r for r in rows if r["arm"] == arm), key=lambda r: r["steps"])
         steps = [r["steps"] for r in points]
         label = f"{arm} ({_seeds_text(r['n_seeds'] for r in points)} per env)"
-        ax.plot(steps, [r["value"] for r in points], color=colors.get(arm), label=label)
-        ax.fill_between(
-            steps,
-            [r["ci_low"] for r in points],
-            [r["ci_high"] for r in points],
-            color=colors.get(arm),
-            alpha=0.2,
-        )
+        _line_with_band(ax, steps, points, colors.get(arm), label)
     ax.set_xlabel("training steps (environment steps)")
     ax.xaxis.set_major_formatter(_steps_formatter())
     ax.set_ylabel("IQM of normalised score")
