@@ -74,6 +74,12 @@ W01 = {"entropy_scale": "mass", "delay_weights": [1.0, 0.1]}
 W01_EPISODE = {**W01, "criterion_origin": "episode"}
 #: ``DelayedDiscount.toward_geometric(0.99, 0.997, 3)``: the weights of the arm ``gsac_toward997``
 TOWARD_997 = DelayedDiscount.toward_geometric(0.99, 0.997, 3)
+#: SB3's replay buffer stores a time-limit truncation as a termination: the time limit ends the task
+TIME_LIMIT_ENDS_IT = {"replay_buffer_kwargs": {"handle_timeout_termination": False}}
+TOWARD_997_ARGS = {
+    "entropy_scale": "mass", "delay": 3, "gammas": [0.99] * 4,
+    "delay_weights": [float(f"{w:.6g}") for w in TOWARD_997.weights],
+}  # fmt: skip
 #: Arms of the study: the base algorithm (its ``zoo_hyperparams`` entry) and the arguments the arm sets on
 #: top of that entry. ``sac`` and ``gsac`` are the shipped entries; the others are the candidate fixes and
 #: baselines of the maze study (README, "Continuous mazes"), each changing one thing.
@@ -85,14 +91,14 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "sac_g997": ("sac", {"gamma": 0.997}),
     # the control of gsac_episode_tl: SAC with the long horizon and the time limit ending the episode's task
     # (a stationary critic: its values cannot know the time left)
-    "sac_g997_tl": ("sac", {"gamma": 0.997, "replay_buffer_kwargs": {"handle_timeout_termination": False}}),
+    "sac_g997_tl": ("sac", {"gamma": 0.997, **TIME_LIMIT_ENDS_IT}),
     # the same with the time left observed (rl-zoo's TimeFeatureWrapper), so that its values can know it: the
     # control of gsac_episode_tl that a time-aware SAC user would set up
     "sac_g997_tl_time": (
         "sac",
         {
             "gamma": 0.997,
-            "replay_buffer_kwargs": {"handle_timeout_termination": False},
+            **TIME_LIMIT_ENDS_IT,
             "env_wrapper": ["rl_zoo3.wrappers.TimeFeatureWrapper"],
         },
     ),
@@ -111,10 +117,7 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # the time-consistent criterion on the finite horizon it is counted over: the time limit ends it (SB3's
     # replay buffer then stores time-limit truncations as terminations; GSAC's behaviour under "episode"
     # since this arm was measured), so no target bootstraps from an elapsed step the critics never trained on
-    "gsac_episode_tl": (
-        "gsac",
-        {**W01_EPISODE, "replay_buffer_kwargs": {"handle_timeout_termination": False}},
-    ),
+    "gsac_episode_tl": ("gsac", {**W01_EPISODE, **TIME_LIMIT_ENDS_IT}),
     # the time-consistent criterion, a time-limit truncation bootstrapping from its last step's elapsed count
     # (GSAC's truncated_elapsed_step="last"), the time limit staying a truncation
     "gsac_episode_last": (
@@ -127,14 +130,12 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     ),
     # a criterion that does not rise (TOWARD_997): a decreasing eta within 6% of 0.997^t up to step 200, every
     # level bootstrapping with gamma 0.99 (stationary, no time index)
-    "gsac_toward997": (
+    "gsac_toward997": ("gsac", TOWARD_997_ARGS),
+    # the same criterion counted from the episode start, the time limit ending it: gsac_episode_tl's deadline
+    # without its rising weights
+    "gsac_toward997_episode_tl": (
         "gsac",
-        {
-            "entropy_scale": "mass",
-            "delay": 3,
-            "gammas": [0.99] * 4,
-            "delay_weights": [float(f"{w:.6g}") for w in TOWARD_997.weights],
-        },
+        {**TOWARD_997_ARGS, "criterion_origin": "episode", **TIME_LIMIT_ENDS_IT},
     ),
     # the stationary candidate: a termination enters an absorbing state paying (1 - gamma_0) r per step
     "gsac_absorbing": ("gsac", {**W01, "terminal_targets": "absorbing"}),
@@ -155,6 +156,7 @@ ALGO_NAMES = {
     "gsac_toward997": "GSAC (D=3, toward gamma 0.997: a decreasing criterion)",
     "gsac_episode_tl": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start, time limit ends it)",
     "gsac_episode_last": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start, truncation at its last step)",
+    "gsac_toward997_episode_tl": "GSAC (D=3, toward gamma 0.997, from the episode start, time limit ends it)",
 }
 ALGOS = tuple(ARMS)
 #: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the
