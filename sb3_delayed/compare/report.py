@@ -96,7 +96,6 @@ AGGREGATES = (
     ("mean_normalised", "aggregate_mean"),
     ("optimality_gap_normalised", "aggregate_optimality_gap"),
 )
-#: how the two bounds of an env's normalisation were obtained (``normalisers.csv``)
 
 
 def _rliable_metrics() -> Any:

@@ -36,7 +36,7 @@ class Normaliser(NamedTuple):
 
 
 # ----------------------------------------------------------------------------------------------
-# Arms
+# Arms and step counts, named alike in every table and figure
 # ----------------------------------------------------------------------------------------------
 def arm_order(arms: Iterable[str], baseline: str = DEFAULT_BASELINE) -> list[str]:
     """The arms, baseline first, then the others by name."""
@@ -114,6 +114,7 @@ def truncated(histories: Histories, up_to: int) -> Histories:
 
 
 def arms_of(histories: Histories) -> set[str]:
+    """The arms with at least one run in some env."""
     return {arm for env_arms in histories.values() for arm, runs in env_arms.items() if runs}
 
 
