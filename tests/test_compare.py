@@ -317,6 +317,32 @@ def test_namespaced_env_ids_are_one_folder(tmp_path: Path):
     assert [run[:3] for run in iter_runs(tmp_path)] == [("sb3_delayed/UMaze-v0", "sac", 3)]
 
 
+def test_the_sweep_bar_counts_resumed_steps_as_initial(tmp_path: Path, monkeypatch):
+    """A resumed sweep's bar starts at the steps already trained, so its rate and time left count only
+    the steps this sweep trains (not a jump of the resumed steps at its start)."""
+    from sb3_delayed.compare import sweep
+    from sb3_delayed.compare.runs import Job
+    from sb3_delayed.compare.storage import run_dir
+
+    bars = []
+
+    class RecordedBar(sweep.tqdm):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            bars.append(self)
+
+    monkeypatch.setattr(sweep, "tqdm", RecordedBar)
+    jobs = [Job("Pendulum-v1", arm, 0, 4000, str(tmp_path), "sac") for arm in ("sac", "gsac")]
+    history = run_dir(tmp_path, "Pendulum-v1", "sac", 0) / "evaluations.csv"
+    EvalHistory([1000, 3000], [[1.0]] * 2, [[200]] * 2, [0.5, 1.5]).save_csv(history)
+    with sweep.sweep_progress(jobs, "sweep", interval_s=60.0) as run_ended:
+        (bar,) = bars
+        assert (bar.initial, bar.n, bar.total) == (3000, 3000, 8000)
+        EvalHistory([1000, 3000, 4000], [[1.0]] * 3, [[200]] * 3, [0.5, 1.5, 2.0]).save_csv(history)
+        run_ended()
+        assert (bar.initial, bar.n) == (3000, 4000)
+
+
 def test_claim_takeover_has_one_winner(tmp_path: Path):
     root = tmp_path / "run"
     root.mkdir()

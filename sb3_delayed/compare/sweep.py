@@ -298,9 +298,12 @@ def _steps_done(job: Job) -> int:
 @contextlib.contextmanager
 def sweep_progress(jobs: Sequence[Job], desc: str, enabled: bool = True, interval_s: float = 2.0):
     """A tqdm bar over the steps of all ``jobs`` (read from their evaluation histories every
-    ``interval_s``), with the runs finished; yields a function to call when a run ends."""
+    ``interval_s``), with the runs finished; yields a function to call when a run ends. Steps trained
+    before this sweep started (resumed runs) are the bar's ``initial``: its rate and time left count only
+    the steps this sweep trains."""
     bar = tqdm(
         total=sum(job.n_timesteps for job in jobs),
+        initial=sum(_steps_done(job) for job in jobs),
         desc=desc,
         unit="step",
         disable=not enabled,
@@ -309,7 +312,6 @@ def sweep_progress(jobs: Sequence[Job], desc: str, enabled: bool = True, interva
     )
     finished = {"runs": 0}
     stop = threading.Event()
-    bar.update(sum(_steps_done(job) for job in jobs))
     shown = {"state": (bar.n, 0)}
 
     def refresh() -> None:
