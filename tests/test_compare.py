@@ -534,3 +534,28 @@ def test_success_of_a_gymnasium_robotics_maze_is_recorded_and_resumed(tmp_path: 
     assert all(value in (0.0, 1.0) for row in history.successes for value in row)
     summary = (tmp_path / "out" / "summary.md").read_text()
     assert "| PointMaze_UMaze-v3 | success_rate |" in summary and (tmp_path / "out" / "success.png").is_file()
+
+
+def test_a_her_runs_model_loads_without_an_env(tmp_path: Path):
+    """A run whose entry samples with ``HerReplayBuffer`` (SB3 needs the env to build it when it loads the
+    model): ``load_run_model`` makes the env from the run's id and entry, and the model acts."""
+    pytest.importorskip("gymnasium_robotics")
+    from stable_baselines3 import HerReplayBuffer
+
+    from sb3_delayed.compare.models import load_run_model
+    from sb3_delayed.compare.sweep import compare
+
+    conf = tmp_path / "conf"
+    conf.mkdir()
+    (conf / "sac.yml").write_text(
+        "PointMaze_UMaze-v3:\n  n_timesteps: 1000\n  policy: 'MultiInputPolicy'\n  learning_starts: 301\n"
+        "  batch_size: 16\n  buffer_size: 2000\n  policy_kwargs: 'dict(net_arch=[8])'\n"
+        "  replay_buffer_class: HerReplayBuffer\n  replay_buffer_kwargs: \"dict(n_sampled_goal=2)\"\n"
+    )
+    compare(["PointMaze_UMaze-v3"], ["sac"], [0], [400], tmp_path / "out", conf_dir=conf, eval_freq=400,
+            eval_episodes=1, random_scores=False, progress=False, report=False,
+            gym_packages=["gymnasium_robotics"], checkpoint_freq=400)  # fmt: skip
+    model = load_run_model(tmp_path / "out", "PointMaze_UMaze-v3", "sac", 0)
+    assert model.num_timesteps == 400 and isinstance(model.replay_buffer, HerReplayBuffer)
+    action, _ = model.predict(model.observation_space.sample(), deterministic=True)
+    assert model.action_space.contains(action)

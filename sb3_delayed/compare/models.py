@@ -67,9 +67,29 @@ def kept_models(
     yield from sorted(found)
 
 
-def load_model(path: str | os.PathLike, device: str = "cpu") -> Any:
+def _her_env(info: dict[str, Any]) -> Any:
+    """The env a run's model needs to be loaded when its entry samples with ``HerReplayBuffer`` (SB3 builds
+    the buffer, which computes rewards through the env, when it loads the model), else ``None``."""
+    entry = info.get("entry", {})
+    if "HerReplayBuffer" not in str(entry.get("replay_buffer_class", "")):
+        return None
+    import gymnasium as gym
+
+    env_kwargs = entry.get("env_kwargs") or {}
+    try:
+        return gym.make(info["env_id"], **env_kwargs)
+    except gym.error.Error as error:
+        raise ValueError(
+            f"the model of {info['env_id']} samples with HerReplayBuffer and needs its env to load, which "
+            f"gymnasium cannot make ({error}): import the package that registers it first, or pass env="
+        ) from error
+
+
+def load_model(path: str | os.PathLike, device: str = "cpu", env: Any = None) -> Any:
     """The model of a checkpoint folder (``ckpt_<steps>/``, without its replay buffer) or of a kept
-    ``model_<steps>.zip``, loaded with the algorithm its run recorded in ``run.json``."""
+    ``model_<steps>.zip``, loaded with the algorithm its run recorded in ``run.json``. ``env`` is given to
+    the algorithm's ``load``; a run whose entry samples with ``HerReplayBuffer`` needs one, and without it
+    one is made from the run's env id and its entry's ``env_kwargs``."""
     from sb3_delayed.zoo import register_algorithms
 
     register_algorithms()
@@ -80,7 +100,9 @@ def load_model(path: str | os.PathLike, device: str = "cpu") -> Any:
     if info is None or info.get("algo") not in rl_zoo3.train.ALGOS:
         raise FileNotFoundError(f"{path} is not inside a comparison's run (no run.json naming its algorithm)")
     return rl_zoo3.train.ALGOS[info["algo"]].load(
-        path if path.suffix == ".zip" else path / "model.zip", device=device
+        path if path.suffix == ".zip" else path / "model.zip",
+        env=env if env is not None else _her_env(info),
+        device=device,
     )
 
 
@@ -91,9 +113,11 @@ def load_run_model(
     seed: int,
     steps: int | None = None,
     device: str = "cpu",
+    env: Any = None,
 ) -> Any:
     """The model of one run: at its newest checkpoint, or at ``steps`` (a checkpoint's, kept with
-    ``keep_models``; the newest checkpoint's when it was taken at ``steps``).
+    ``keep_models``; the newest checkpoint's when it was taken at ``steps``). ``env``: as for
+    :func:`load_model` (a HER run's model is loaded with an env made from its run's id when none is given).
 
     :raises FileNotFoundError: naming what is missing
     """
@@ -101,11 +125,11 @@ def load_run_model(
     if steps is None and newest is None:
         raise FileNotFoundError(f"no checkpoint of {env_id} / {arm} / seed {seed} under {results_dir}")
     if newest is not None and steps in (None, newest[1]["timesteps"]):
-        return load_model(newest[0], device)
+        return load_model(newest[0], device, env)
     path = kept_model_path(results_dir, env_id, arm, seed, steps)
     if not path.is_file():
         raise FileNotFoundError(f"no model of {env_id} / {arm} / seed {seed} at {steps} steps kept: {path}")
-    return load_model(path, device)
+    return load_model(path, device, env)
 
 
 def run_env_wrapper(results_dir: str | os.PathLike, env_id: str, arm: str, seed: int) -> Any:

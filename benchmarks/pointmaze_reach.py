@@ -1,0 +1,192 @@
+"""Which PointMaze episodes a trained agent fails: its success against the start-goal maze distance.
+
+For the newest checkpoint of every run of a comparison on a gymnasium-robotics PointMaze
+(``sb3-delayed compare --envs PointMaze_Medium-v3 ...``), ``--episodes`` deterministic episodes from
+``env.reset(seed=k)``, k = 0, 1, ...: every run meets the same starts and goals, so the arms are compared
+pair by pair. Per episode: the maze distance between the start and goal cells (the shortest path through
+free cells, counted in cells), the first step at the goal (the env's reward is 1 there), the steps spent
+there (the return) and whether the ball is there at the end (``info["success"]``, the evaluation's success).
+
+- ``reach.csv``: one row per run and episode.
+- ``reach_summary.csv``: per arm and maze distance, the episodes and the success share (mean over seeds
+  with a 95% bootstrap CI over seeds), and the mean first step at the goal of the episodes that got there.
+- ``reach.png``: the success share against the maze distance, one line per arm.
+
+    python benchmarks/pointmaze_reach.py --results results/pointmaze_medium --episodes 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+if __package__ in (None, ""):
+    # run as a script: benchmarks/mujoco.py must not shadow the ``mujoco`` package
+    _here = Path(__file__).resolve().parent
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _here]
+    sys.path.insert(0, str(_here.parent))
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.sparse import lil_matrix  # noqa: E402
+from scipy.sparse.csgraph import shortest_path  # noqa: E402
+
+from benchmarks._common import bootstrap_mean_ci, load_model, newest_checkpoints  # noqa: E402
+from sb3_delayed.compare.scores import arm_colors, arm_order  # noqa: E402
+
+
+def maze_distances(maze_map: list[list[Any]]) -> dict[tuple[int, int], dict[tuple[int, int], int]]:
+    """Shortest path lengths, in cells (4-neighbour moves), between every two free cells of a maze map
+    (``1`` is a wall; anything else, ``0``, ``"g"``, ``"r"`` or ``"c"``, is free)."""
+    free = [(i, j) for i, row in enumerate(maze_map) for j, cell in enumerate(row) if cell != 1]
+    index = {cell: k for k, cell in enumerate(free)}
+    graph = lil_matrix((len(free), len(free)))
+    for (i, j), k in index.items():
+        for neighbour in ((i + 1, j), (i, j + 1)):
+            if neighbour in index:
+                graph[k, index[neighbour]] = 1.0
+    lengths = shortest_path(graph.tocsr(), directed=False, unweighted=True)
+    return {a: {b: int(lengths[index[a], index[b]]) for b in free} for a in free}
+
+
+def rollout(model: Any, env: gym.Env, seed: int, distances: dict) -> dict[str, Any]:
+    """One deterministic episode from ``env.reset(seed=seed)``: the start-goal maze distance, the first
+    step at the goal (``None``: never), the steps at the goal and the success at the end."""
+    obs, _ = env.reset(seed=seed)
+    maze = env.unwrapped.maze
+    start = tuple(int(c) for c in maze.cell_xy_to_rowcol(obs["achieved_goal"]))
+    goal = tuple(int(c) for c in maze.cell_xy_to_rowcol(obs["desired_goal"]))
+    first, at_goal, step, done, info = None, 0, 0, False, {}
+    while not done:
+        action, _ = model.predict(obs, deterministic=True)
+        obs, reward, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+        if reward > 0:
+            at_goal += 1
+            first = step if first is None else first
+        step += 1
+    return dict(
+        distance=distances[start][goal],
+        first_at_goal=first,
+        steps_at_goal=at_goal,
+        success=float(info.get("success", False)),
+        length=step,
+    )
+
+
+def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per arm and maze distance: episodes, success share (mean over seeds, 95% bootstrap CI over seeds)
+    and the mean first step at the goal of the episodes that reached it."""
+    by_arm: dict[str, dict[int, dict[int, list[dict]]]] = defaultdict(
+        lambda: defaultdict(lambda: defaultdict(list))
+    )
+    for row in rows:
+        by_arm[row["arm"]][row["distance"]][row["seed"]].append(row)
+    summary = []
+    for arm in arm_order(by_arm):
+        for distance in sorted(by_arm[arm]):
+            per_seed = by_arm[arm][distance]
+            shares = [np.mean([r["success"] for r in episodes]) for episodes in per_seed.values()]
+            mean, low, high = bootstrap_mean_ci(np.array(shares))
+            arrivals = [
+                r["first_at_goal"] for eps in per_seed.values() for r in eps if r["first_at_goal"] is not None
+            ]
+            summary.append(
+                dict(
+                    arm=arm,
+                    distance=distance,
+                    seeds=len(per_seed),
+                    episodes=sum(len(eps) for eps in per_seed.values()),
+                    success=round(mean, 4),
+                    success_low=round(low, 4),
+                    success_high=round(high, 4),
+                    first_at_goal=round(float(np.mean(arrivals)), 1) if arrivals else "",
+                )
+            )
+    return summary
+
+
+def plot(summary: list[dict[str, Any]], env_id: str, episodes: int, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    arms = arm_order({row["arm"] for row in summary})
+    colors = arm_colors(arms)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for k, arm in enumerate(arms):
+        rows = [row for row in summary if row["arm"] == arm]
+        x = np.array([row["distance"] for row in rows]) + 0.12 * (k - (len(arms) - 1) / 2)
+        y = np.array([row["success"] for row in rows])
+        err = np.array(
+            [[row["success"] - row["success_low"], row["success_high"] - row["success"]] for row in rows]
+        ).T
+        ax.errorbar(
+            x,
+            y,
+            yerr=err,
+            marker="o",
+            capsize=3,
+            color=colors[arm],
+            label=f"{arm} ({rows[0]['seeds']} seeds)",
+        )
+    ax.set_xlabel("maze distance from start to goal (cells, shortest path)")
+    ax.set_ylabel("success share at the episode's end")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_title(
+        f"{env_id}: newest checkpoints, {episodes} deterministic episodes per run\n"
+        "mean over seeds, 95% bootstrap CI over seeds",
+        fontsize=9,
+    )
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--results", type=Path, required=True, help="the comparison's folder")
+    parser.add_argument("--env", default="PointMaze_Medium-v3", help="a gymnasium-robotics PointMaze id")
+    parser.add_argument("--arms", nargs="+", help="arms to measure (default: every run's)")
+    parser.add_argument("--seeds", nargs="+", type=int, help="seeds to measure (default: all)")
+    parser.add_argument("--episodes", type=int, default=100, help="deterministic episodes per run")
+    parser.add_argument("--out", type=Path, help="output folder (default: <results>/reach)")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error("--episodes must be at least 1")
+    import gymnasium_robotics  # noqa: F401 (registers the mazes)
+
+    out = args.out or args.results / "reach"
+    out.mkdir(parents=True, exist_ok=True)
+    env = gym.make(args.env)
+    distances = maze_distances(env.unwrapped.maze.maze_map)
+    runs = list(newest_checkpoints(args.results, envs=[args.env], arms=args.arms, seeds=args.seeds))
+    if not runs:
+        sys.exit(f"no checkpoint of {args.env} under {args.results}/models")
+    rows = []
+    for _env_id, arm, seed, checkpoint in runs:
+        model = load_model(checkpoint)
+        steps = int(checkpoint.name.removeprefix("ckpt_"))
+        for k in range(args.episodes):
+            rows.append(dict(arm=arm, seed=seed, steps=steps, episode=k, **rollout(model, env, k, distances)))
+        success = np.mean([row["success"] for row in rows[-args.episodes :]])
+        print(f"{arm} seed {seed} at {steps}: success {success:.2f}")
+    for name, table in (("reach.csv", rows), ("reach_summary.csv", summarise(rows))):
+        with open(out / name, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(table[0]))
+            writer.writeheader()
+            writer.writerows(table)
+    plot(summarise(rows), args.env, args.episodes, out / "reach.png")
+    command = " ".join(argv if argv is not None else sys.argv[1:])
+    (out / "COMMAND.txt").write_text(f"python benchmarks/pointmaze_reach.py {command}\n")
+    print(f"wrote {out}/reach.csv, reach_summary.csv, reach.png")
+
+
+if __name__ == "__main__":
+    main()
