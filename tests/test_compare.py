@@ -559,3 +559,12 @@ def test_a_her_runs_model_loads_without_an_env(tmp_path: Path):
     assert model.num_timesteps == 400 and isinstance(model.replay_buffer, HerReplayBuffer)
     action, _ = model.predict(model.observation_space.sample(), deterministic=True)
     assert model.action_space.contains(action)
+    # the PointMaze measurement reads the same model on shared starts and goals
+    from sb3_delayed.experiments import pointmaze_reach
+
+    reach = tmp_path / "reach"
+    argv = ["--results", str(tmp_path / "out"), "--env", "PointMaze_UMaze-v3", "--episodes", "2"]
+    pointmaze_reach.main([*argv, "--out", str(reach)])
+    rows = (reach / "reach.csv").read_text().splitlines()
+    assert rows[0].startswith("arm,seed,steps,episode,distance,") and len(rows) == 3
+    assert (reach / "reach.png").is_file() and "--episodes 2" in (reach / "COMMAND.txt").read_text()

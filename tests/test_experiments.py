@@ -163,3 +163,24 @@ def test_blackwell_reduced(tmp_path, workers):
         # at gamma = 0.9 one cell is an exact tie (0.9 * gamma^a = gamma^(a+1)): one cell of slack
         assert float(row["success"]) == pytest.approx(expected, abs=1.01 / mdp.n_states)
     assert (tmp_path / "blackwell.png").stat().st_size > 0
+
+
+def test_pointmaze_reach_distances_follow_the_corridors_and_summaries_pair_seeds():
+    from sb3_delayed.experiments.pointmaze_reach import maze_distances, summarise
+
+    u_map = [[1, 1, 1, 1, 1], [1, 0, 1, "g", 1], [1, "r", 0, 0, 1], [1, 1, 1, 1, 1]]
+    distances = maze_distances(u_map)
+    assert distances[(1, 1)][(1, 3)] == 4  # round the wall, where the straight line is 2 cells
+    assert distances[(2, 1)][(2, 3)] == 2 and distances[(1, 3)][(1, 3)] == 0
+    assert set(distances) == {(1, 1), (1, 3), (2, 1), (2, 2), (2, 3)}
+    rows = [
+        dict(arm="sac", seed=0, distance=4, success=1.0, first_at_goal=30),
+        dict(arm="sac", seed=0, distance=4, success=0.0, first_at_goal=None),
+        dict(arm="sac", seed=1, distance=4, success=1.0, first_at_goal=50),
+        dict(arm="gsac", seed=0, distance=2, success=1.0, first_at_goal=10),
+    ]
+    by_arm = {(row["arm"], row["distance"]): row for row in summarise(rows)}
+    sac = by_arm[("sac", 4)]
+    assert (sac["seeds"], sac["episodes"], sac["success"], sac["first_at_goal"]) == (2, 3, 0.75, 40.0)
+    assert 0.5 <= sac["success_low"] <= 0.75 <= sac["success_high"] <= 1.0
+    assert by_arm[("gsac", 2)]["success"] == 1.0

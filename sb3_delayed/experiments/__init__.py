@@ -16,4 +16,7 @@ here, as functions (not runnable modules):
 - ``maze_geometry``: the scripted controller's arrival times at both goals from every cell, the goal each
   criterion prefers at them, and the contested cells read back from ``geometry.csv``.
 - ``maze_summary``: the tables and figures of the per-cell evaluations of one budget.
+
+``pointmaze_reach`` (runnable, ``--results <comparison folder>``) measures a comparison's agents on
+gymnasium-robotics' PointMaze: success on shared starts and goals against their maze distance.
 """

@@ -1,18 +1,17 @@
-"""Which PointMaze episodes a trained agent fails: its success against the start-goal maze distance.
+"""A PointMaze comparison's agents on shared starts and goals: which episodes fail, by maze distance.
 
-For the newest checkpoint of every run of a comparison on a gymnasium-robotics PointMaze
-(``sb3-delayed compare --envs PointMaze_Medium-v3 ...``), ``--episodes`` deterministic episodes from
-``env.reset(seed=k)``, k = 0, 1, ...: every run meets the same starts and goals, so the arms are compared
-pair by pair. Per episode: the maze distance between the start and goal cells (the shortest path through
-free cells, counted in cells), the first step at the goal (the env's reward is 1 there), the steps spent
-there (the return) and whether the ball is there at the end (``info["success"]``, the evaluation's success).
+gymnasium-robotics' PointMaze draws a start and a goal cell at every reset; ``env.reset(seed=k)`` draws the
+same pair for every agent, so arms are compared on the same episodes. ``maze_distances`` gives the
+shortest path between two cells (through free cells, in cells), ``rollout`` one deterministic episode's
+distance, first step at the goal, steps there and success, ``summarise`` the success share per arm and
+distance over seeds, ``plot`` it. Run as a module, on the newest checkpoint of every run of a comparison:
 
-- ``reach.csv``: one row per run and episode.
-- ``reach_summary.csv``: per arm and maze distance, the episodes and the success share (mean over seeds
-  with a 95% bootstrap CI over seeds), and the mean first step at the goal of the episodes that got there.
-- ``reach.png``: the success share against the maze distance, one line per arm.
+    python -m sb3_delayed.experiments.pointmaze_reach --results results/pointmaze_medium --episodes 100
 
-    python benchmarks/pointmaze_reach.py --results results/pointmaze_medium --episodes 100
+it writes ``reach.csv`` (one row per run and episode), ``reach_summary.csv`` (per arm and maze distance: the
+episodes, the success share at the episode's end, mean over seeds with a 95% bootstrap CI over seeds, and
+the mean first step at the goal of the episodes that reached it), ``reach.png`` and ``COMMAND.txt`` under
+``--out`` (default ``<results>/reach``).
 """
 
 from __future__ import annotations
@@ -24,19 +23,14 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-if __package__ in (None, ""):
-    # run as a script: benchmarks/mujoco.py must not shadow the ``mujoco`` package
-    _here = Path(__file__).resolve().parent
-    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _here]
-    sys.path.insert(0, str(_here.parent))
+import gymnasium as gym
+import numpy as np
+from scipy.sparse import lil_matrix
+from scipy.sparse.csgraph import shortest_path
 
-import gymnasium as gym  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.sparse import lil_matrix  # noqa: E402
-from scipy.sparse.csgraph import shortest_path  # noqa: E402
-
-from benchmarks._common import bootstrap_mean_ci, load_model, newest_checkpoints  # noqa: E402
-from sb3_delayed.compare.scores import arm_colors, arm_order  # noqa: E402
+from sb3_delayed.compare.bootstrap import bootstrap_mean_ci
+from sb3_delayed.compare.models import load_model, newest_checkpoints
+from sb3_delayed.compare.scores import arm_colors, arm_order
 
 
 def maze_distances(maze_map: list[list[Any]]) -> dict[tuple[int, int], dict[tuple[int, int], int]]:
@@ -111,6 +105,8 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def plot(summary: list[dict[str, Any]], env_id: str, episodes: int, path: Path) -> None:
+    """``reach.png``: the success share of ``summarise``'s rows against the maze distance, one line per arm
+    with its CI over seeds (the arms side by side at each distance)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -177,14 +173,15 @@ def main(argv: list[str] | None = None) -> None:
             rows.append(dict(arm=arm, seed=seed, steps=steps, episode=k, **rollout(model, env, k, distances)))
         success = np.mean([row["success"] for row in rows[-args.episodes :]])
         print(f"{arm} seed {seed} at {steps}: success {success:.2f}")
-    for name, table in (("reach.csv", rows), ("reach_summary.csv", summarise(rows))):
+    summary = summarise(rows)
+    for name, table in (("reach.csv", rows), ("reach_summary.csv", summary)):
         with open(out / name, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(table[0]))
             writer.writeheader()
             writer.writerows(table)
-    plot(summarise(rows), args.env, args.episodes, out / "reach.png")
+    plot(summary, args.env, args.episodes, out / "reach.png")
     command = " ".join(argv if argv is not None else sys.argv[1:])
-    (out / "COMMAND.txt").write_text(f"python benchmarks/pointmaze_reach.py {command}\n")
+    (out / "COMMAND.txt").write_text(f"python -m sb3_delayed.experiments.pointmaze_reach {command}\n")
     print(f"wrote {out}/reach.csv, reach_summary.csv, reach.png")
 
 
