@@ -166,7 +166,7 @@ def test_blackwell_reduced(tmp_path, workers):
 
 
 def test_pointmaze_reach_distances_follow_the_corridors_and_summaries_pair_seeds():
-    from sb3_delayed.experiments.pointmaze_reach import maze_distances, summarise
+    from sb3_delayed.experiments.pointmaze_reach import distance_bands, maze_distances, summarise
 
     u_map = [[1, 1, 1, 1, 1], [1, 0, 1, "g", 1], [1, "r", 0, 0, 1], [1, 1, 1, 1, 1]]
     distances = maze_distances(u_map)
@@ -184,3 +184,7 @@ def test_pointmaze_reach_distances_follow_the_corridors_and_summaries_pair_seeds
     assert (sac["seeds"], sac["episodes"], sac["success"], sac["first_at_goal"]) == (2, 3, 0.75, 40.0)
     assert 0.5 <= sac["success_low"] <= 0.75 <= sac["success_high"] <= 1.0
     assert by_arm[("gsac", 2)]["success"] == 1.0
+    bands = summarise(distance_bands(rows, [3]))
+    assert [(row["arm"], row["distance"], row["episodes"]) for row in bands] == [
+        ("sac", "4", 3), ("sac", "all", 3), ("gsac", "1-3", 1), ("gsac", "all", 1)
+    ]  # fmt: skip

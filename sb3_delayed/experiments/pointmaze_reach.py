@@ -10,7 +10,8 @@ distance over seeds, ``plot`` it. Run as a module, on the newest checkpoint of e
 
 it writes ``reach.csv`` (one row per run and episode), ``reach_summary.csv`` (per arm and maze distance: the
 episodes, the success share at the episode's end, mean over seeds with a 95% bootstrap CI over seeds, and
-the mean first step at the goal of the episodes that reached it), ``reach.png`` and ``COMMAND.txt`` under
+the mean first step at the goal of the episodes that reached it), ``reach_bands.csv`` (the same per band of
+distances, ``--bands``, and over all episodes), ``reach.png`` and ``COMMAND.txt`` under
 ``--out`` (default ``<results>/reach``).
 """
 
@@ -72,9 +73,34 @@ def rollout(model: Any, env: gym.Env, seed: int, distances: dict) -> dict[str, A
     )
 
 
+def distance_bands(rows: list[dict[str, Any]], edges: list[int]) -> list[dict[str, Any]]:
+    """``rows`` with each maze distance replaced by its band's label (``edges`` are the bands' upper ends:
+    ``[3, 6]`` gives ``"1-3"``, ``"4-6"`` and ``"7-<largest>"``), and once more as ``"all"``, for
+    ``summarise``."""
+    largest = max(row["distance"] for row in rows)
+    uppers = [edge for edge in sorted(edges) if edge < largest] + [largest]
+    lowers = [0, *uppers[:-1]]
+
+    def label(distance: int) -> str:
+        low, high = next((lo, hi) for lo, hi in zip(lowers, uppers, strict=True) if distance <= hi)
+        return str(high) if low + 1 == high else f"{low + 1}-{high}"
+
+    return [{**row, "distance": label(row["distance"])} for row in rows] + [
+        {**row, "distance": "all"} for row in rows
+    ]
+
+
+def _distance_key(distance: int | str) -> tuple[int, int]:
+    """Distances in order, bands by their lower end, ``"all"`` last."""
+    if distance == "all":
+        return (1, 0)
+    return (0, int(str(distance).split("-")[0]))
+
+
 def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per arm and maze distance: episodes, success share (mean over seeds, 95% bootstrap CI over seeds)
-    and the mean first step at the goal of the episodes that reached it."""
+    """Per arm and maze distance (or band, from ``distance_bands``): episodes, success share (mean over
+    seeds, 95% bootstrap CI over seeds) and the mean first step at the goal of the episodes that reached
+    it."""
     by_arm: dict[str, dict[int, dict[int, list[dict]]]] = defaultdict(
         lambda: defaultdict(lambda: defaultdict(list))
     )
@@ -82,7 +108,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         by_arm[row["arm"]][row["distance"]][row["seed"]].append(row)
     summary = []
     for arm in arm_order(by_arm):
-        for distance in sorted(by_arm[arm]):
+        for distance in sorted(by_arm[arm], key=_distance_key):
             per_seed = by_arm[arm][distance]
             shares = [np.mean([r["success"] for r in episodes]) for episodes in per_seed.values()]
             mean, low, high = bootstrap_mean_ci(np.array(shares))
@@ -152,6 +178,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--arms", nargs="+", help="arms to measure (default: every run's)")
     parser.add_argument("--seeds", nargs="+", type=int, help="seeds to measure (default: all)")
     parser.add_argument("--episodes", type=int, default=100, help="deterministic episodes per run")
+    parser.add_argument("--bands", nargs="+", type=int, default=[3, 6], help="the distance bands' upper ends")
     parser.add_argument("--out", type=Path, help="output folder (default: <results>/reach)")
     args = parser.parse_args(argv)
     if args.episodes < 1:
@@ -174,7 +201,8 @@ def main(argv: list[str] | None = None) -> None:
         success = np.mean([row["success"] for row in rows[-args.episodes :]])
         print(f"{arm} seed {seed} at {steps}: success {success:.2f}")
     summary = summarise(rows)
-    for name, table in (("reach.csv", rows), ("reach_summary.csv", summary)):
+    bands = summarise(distance_bands(rows, args.bands))
+    for name, table in (("reach.csv", rows), ("reach_summary.csv", summary), ("reach_bands.csv", bands)):
         with open(out / name, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(table[0]))
             writer.writeheader()
@@ -182,7 +210,7 @@ def main(argv: list[str] | None = None) -> None:
     plot(summary, args.env, args.episodes, out / "reach.png")
     command = " ".join(argv if argv is not None else sys.argv[1:])
     (out / "COMMAND.txt").write_text(f"python -m sb3_delayed.experiments.pointmaze_reach {command}\n")
-    print(f"wrote {out}/reach.csv, reach_summary.csv, reach.png")
+    print(f"wrote {out}/reach.csv, reach_summary.csv, reach_bands.csv, reach.png")
 
 
 if __name__ == "__main__":
