@@ -536,7 +536,7 @@ def test_success_of_a_gymnasium_robotics_maze_is_recorded_and_resumed(tmp_path: 
     assert "| PointMaze_UMaze-v3 | success_rate |" in summary and (tmp_path / "out" / "success.png").is_file()
 
 
-def test_a_her_runs_model_loads_without_an_env(tmp_path: Path):
+def test_a_her_runs_model_loads_without_an_env(tmp_path: Path, monkeypatch):
     """A run whose entry samples with ``HerReplayBuffer`` (SB3 needs the env to build it when it loads the
     model): ``load_run_model`` makes the env from the run's id and entry, and the model acts."""
     pytest.importorskip("gymnasium_robotics")
@@ -568,3 +568,11 @@ def test_a_her_runs_model_loads_without_an_env(tmp_path: Path):
     rows = (reach / "reach.csv").read_text().splitlines()
     assert rows[0].startswith("arm,seed,steps,episode,distance,") and len(rows) == 3
     assert (reach / "reach.png").is_file() and "--episodes 2" in (reach / "COMMAND.txt").read_text()
+
+    def not_again(*args, **kwargs):
+        raise AssertionError("a measured run was measured again")
+
+    monkeypatch.setattr(pointmaze_reach, "rollout", not_again)
+    pointmaze_reach.main([*argv, "--out", str(reach)])  # measured already: read back
+    assert (reach / "reach.csv").read_text().splitlines() == rows
+    assert "sac,all,1,2," in (reach / "reach_bands.csv").read_text()

@@ -12,7 +12,8 @@ it writes ``reach.csv`` (one row per run and episode), ``reach_summary.csv`` (pe
 episodes, the success share at the episode's end, mean over seeds with a 95% bootstrap CI over seeds, and
 the mean first step at the goal of the episodes that reached it), ``reach_bands.csv`` (the same per band of
 distances, ``--bands``, and over all episodes), ``reach.png`` and ``COMMAND.txt`` under
-``--out`` (default ``<results>/reach``).
+``--out`` (default ``<results>/reach``). ``reach.csv`` is written after every run, and a run already in it
+(same arm, seed, checkpoint and number of episodes) is not measured again: rerun the command to go on.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import gymnasium as gym
 import numpy as np
 from scipy.sparse import lil_matrix
 from scipy.sparse.csgraph import shortest_path
+from tqdm import tqdm
 
 from sb3_delayed.compare.bootstrap import bootstrap_mean_ci
 from sb3_delayed.compare.models import load_model, newest_checkpoints
@@ -171,6 +173,32 @@ def plot(summary: list[dict[str, Any]], env_id: str, episodes: int, path: Path) 
     plt.close(fig)
 
 
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _measured(path: Path, episodes: int) -> dict[tuple[str, int, int], list[dict[str, Any]]]:
+    """The rows of ``reach.csv`` from an earlier command, by ``(arm, seed, steps)``: only the runs measured
+    on the same ``episodes``."""
+    if not path.is_file():
+        return {}
+    by_run: dict[tuple[str, int, int], list[dict[str, Any]]] = defaultdict(list)
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            first = row["first_at_goal"]
+            parsed = dict(
+                arm=row["arm"], seed=int(row["seed"]), steps=int(row["steps"]), episode=int(row["episode"]),
+                distance=int(row["distance"]), first_at_goal=int(first) if first else None,
+                steps_at_goal=int(row["steps_at_goal"]), success=float(row["success"]),
+                length=int(row["length"]),
+            )  # fmt: skip
+            by_run[(parsed["arm"], parsed["seed"], parsed["steps"])].append(parsed)
+    return {run: rows for run, rows in by_run.items() if len(rows) == episodes}
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", type=Path, required=True, help="the comparison's folder")
@@ -192,21 +220,22 @@ def main(argv: list[str] | None = None) -> None:
     runs = list(newest_checkpoints(args.results, envs=[args.env], arms=args.arms, seeds=args.seeds))
     if not runs:
         sys.exit(f"no checkpoint of {args.env} under {args.results}/models")
-    rows = []
+    done = _measured(out / "reach.csv", args.episodes)
+    rows: list[dict[str, Any]] = []
     for _env_id, arm, seed, checkpoint in runs:
-        model = load_model(checkpoint)
         steps = int(checkpoint.name.removeprefix("ckpt_"))
-        for k in range(args.episodes):
+        if (arm, seed, steps) in done:  # measured by an earlier command with as many episodes
+            rows += done[(arm, seed, steps)]
+            continue
+        model = load_model(checkpoint)
+        for k in tqdm(range(args.episodes), desc=f"{arm} seed {seed}", unit="episode", leave=False):
             rows.append(dict(arm=arm, seed=seed, steps=steps, episode=k, **rollout(model, env, k, distances)))
         success = np.mean([row["success"] for row in rows[-args.episodes :]])
         print(f"{arm} seed {seed} at {steps}: success {success:.2f}")
+        _write_csv(out / "reach.csv", rows)  # after every run: a killed command resumes from here
     summary = summarise(rows)
-    bands = summarise(distance_bands(rows, args.bands))
-    for name, table in (("reach.csv", rows), ("reach_summary.csv", summary), ("reach_bands.csv", bands)):
-        with open(out / name, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(table[0]))
-            writer.writeheader()
-            writer.writerows(table)
+    _write_csv(out / "reach_summary.csv", summary)
+    _write_csv(out / "reach_bands.csv", summarise(distance_bands(rows, args.bands)))
     plot(summary, args.env, args.episodes, out / "reach.png")
     command = " ".join(argv if argv is not None else sys.argv[1:])
     (out / "COMMAND.txt").write_text(f"python -m sb3_delayed.experiments.pointmaze_reach {command}\n")
