@@ -228,7 +228,9 @@ def main(argv: list[str] | None = None) -> None:
             rows += done[(arm, seed, steps)]
             continue
         model = load_model(checkpoint)
-        for k in tqdm(range(args.episodes), desc=f"{arm} seed {seed}", unit="episode", leave=False):
+        episodes = tqdm(range(args.episodes), desc=f"{arm} seed {seed}", unit="episode", leave=False,
+                        mininterval=0.5 if sys.stderr.isatty() else 60.0)  # fmt: skip
+        for k in episodes:
             rows.append(dict(arm=arm, seed=seed, steps=steps, episode=k, **rollout(model, env, k, distances)))
         success = np.mean([row["success"] for row in rows[-args.episodes :]])
         print(f"{arm} seed {seed} at {steps}: success {success:.2f}")
