@@ -174,14 +174,15 @@ def test_pointmaze_reach_distances_follow_the_corridors_and_summaries_pair_seeds
     assert distances[(2, 1)][(2, 3)] == 2 and distances[(1, 3)][(1, 3)] == 0
     assert set(distances) == {(1, 1), (1, 3), (2, 1), (2, 2), (2, 3)}
     rows = [
-        dict(arm="sac", seed=0, distance=4, success=1.0, first_at_goal=30),
-        dict(arm="sac", seed=0, distance=4, success=0.0, first_at_goal=None),
-        dict(arm="sac", seed=1, distance=4, success=1.0, first_at_goal=50),
-        dict(arm="gsac", seed=0, distance=2, success=1.0, first_at_goal=10),
+        dict(arm="sac", seed=0, distance=4, success=1.0, first_at_goal=30, steps_at_goal=570),
+        dict(arm="sac", seed=0, distance=4, success=0.0, first_at_goal=None, steps_at_goal=0),
+        dict(arm="sac", seed=1, distance=4, success=1.0, first_at_goal=50, steps_at_goal=540),
+        dict(arm="gsac", seed=0, distance=2, success=1.0, first_at_goal=10, steps_at_goal=590),
     ]
     by_arm = {(row["arm"], row["distance"]): row for row in summarise(rows)}
     sac = by_arm[("sac", 4)]
     assert (sac["seeds"], sac["episodes"], sac["success"], sac["first_at_goal"]) == (2, 3, 0.75, 40.0)
+    assert sac["steps_at_goal"] == 370.0  # the mean over the episodes: (570 + 0 + 540) / 3
     assert 0.5 <= sac["success_low"] <= 0.75 <= sac["success_high"] <= 1.0
     assert by_arm[("gsac", 2)]["success"] == 1.0
     bands = summarise(distance_bands(rows, [3]))

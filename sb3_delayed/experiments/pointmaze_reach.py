@@ -101,8 +101,8 @@ def _distance_key(distance: int | str) -> tuple[int, int]:
 
 def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per arm and maze distance (or band, from ``distance_bands``): episodes, success share (mean over
-    seeds, 95% bootstrap CI over seeds) and the mean first step at the goal of the episodes that reached
-    it."""
+    seeds, 95% bootstrap CI over seeds), the mean steps at the goal (the return) and the mean first step at
+    the goal of the episodes that reached it."""
     by_arm: dict[str, dict[int, dict[int, list[dict]]]] = defaultdict(
         lambda: defaultdict(lambda: defaultdict(list))
     )
@@ -126,6 +126,9 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     success=round(mean, 4),
                     success_low=round(low, 4),
                     success_high=round(high, 4),
+                    steps_at_goal=round(
+                        float(np.mean([r["steps_at_goal"] for eps in per_seed.values() for r in eps])), 1
+                    ),
                     first_at_goal=round(float(np.mean(arrivals)), 1) if arrivals else "",
                 )
             )
