@@ -160,7 +160,7 @@ def plot(summary: list[dict[str, Any]], env_id: str, episodes: int, path: Path) 
             marker="o",
             capsize=3,
             color=colors[arm],
-            label=f"{arm} ({rows[0]['seeds']} seeds)",
+            label=f"{arm} ({rows[0]['seeds']} seed{'s' if rows[0]['seeds'] != 1 else ''})",
         )
     ax.set_xlabel("maze distance from start to goal (cells, shortest path)")
     ax.set_ylabel("success share at the episode's end")
