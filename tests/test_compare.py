@@ -511,18 +511,25 @@ def test_ray_asks_a_gpu_for_cuda_runs_and_goes_on_after_a_failed_task(tmp_path: 
     assert results[0]["failed"] == "RuntimeError: node lost" and "failed" not in results[1]
 
 
+def _point_maze_conf(tmp_path: Path, learning_starts: int, extra: str = "") -> Path:
+    """A conf folder whose ``sac.yml`` trains a tiny SAC on ``PointMaze_UMaze-v3`` (``extra``: more keys)."""
+    conf = tmp_path / "conf"
+    conf.mkdir()
+    (conf / "sac.yml").write_text(
+        "PointMaze_UMaze-v3:\n  n_timesteps: 1000\n  policy: 'MultiInputPolicy'\n"
+        f"  learning_starts: {learning_starts}\n  batch_size: 16\n  buffer_size: 2000\n"
+        f"  policy_kwargs: 'dict(net_arch=[8])'\n{extra}"
+    )
+    return conf
+
+
 def test_success_of_a_gymnasium_robotics_maze_is_recorded_and_resumed(tmp_path: Path):
     """gymnasium-robotics' mazes report ``info["success"]`` (not SB3's ``"is_success"``): every evaluation's
     episode successes land in the history, survive a checkpoint's resume and reach the report."""
     pytest.importorskip("gymnasium_robotics")
     from sb3_delayed.compare.sweep import compare
 
-    conf = tmp_path / "conf"
-    conf.mkdir()
-    (conf / "sac.yml").write_text(
-        "PointMaze_UMaze-v3:\n  n_timesteps: 1000\n  policy: 'MultiInputPolicy'\n  learning_starts: 50\n"
-        "  batch_size: 16\n  buffer_size: 2000\n  policy_kwargs: \"dict(net_arch=[8])\"\n"
-    )
+    conf = _point_maze_conf(tmp_path, learning_starts=50)
     kwargs = dict(conf_dir=conf, eval_freq=100, eval_episodes=2, random_scores=False, progress=False,
                   gym_packages=["gymnasium_robotics"], checkpoint_freq=100)  # fmt: skip
     compare(["PointMaze_UMaze-v3"], ["sac"], [0], [100], tmp_path / "out", report=False, **kwargs)
@@ -545,13 +552,8 @@ def test_a_her_runs_model_loads_without_an_env(tmp_path: Path, monkeypatch):
     from sb3_delayed.compare.models import load_run_model
     from sb3_delayed.compare.sweep import compare
 
-    conf = tmp_path / "conf"
-    conf.mkdir()
-    (conf / "sac.yml").write_text(
-        "PointMaze_UMaze-v3:\n  n_timesteps: 1000\n  policy: 'MultiInputPolicy'\n  learning_starts: 301\n"
-        "  batch_size: 16\n  buffer_size: 2000\n  policy_kwargs: 'dict(net_arch=[8])'\n"
-        "  replay_buffer_class: HerReplayBuffer\n  replay_buffer_kwargs: \"dict(n_sampled_goal=2)\"\n"
-    )
+    her = "  replay_buffer_class: HerReplayBuffer\n  replay_buffer_kwargs: 'dict(n_sampled_goal=2)'\n"
+    conf = _point_maze_conf(tmp_path, learning_starts=301, extra=her)  # HER samples after a whole episode
     compare(["PointMaze_UMaze-v3"], ["sac"], [0], [400], tmp_path / "out", conf_dir=conf, eval_freq=400,
             eval_episodes=1, random_scores=False, progress=False, report=False,
             gym_packages=["gymnasium_robotics"], checkpoint_freq=400)  # fmt: skip
