@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -34,6 +35,7 @@ from tqdm import tqdm
 from sb3_delayed.compare.bootstrap import bootstrap_mean_ci
 from sb3_delayed.compare.models import load_model, newest_checkpoints
 from sb3_delayed.compare.scores import arm_colors, arm_order
+from sb3_delayed.compare.storage import atomic_write_text
 
 
 def maze_distances(maze_map: list[list[Any]]) -> dict[tuple[int, int], dict[tuple[int, int], int]]:
@@ -177,10 +179,12 @@ def plot(summary: list[dict[str, Any]], env_id: str, episodes: int, path: Path) 
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    """``rows`` as CSV, replacing ``path`` atomically (a killed command leaves the old file whole)."""
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, text.getvalue())
 
 
 def _measured(path: Path, episodes: int) -> dict[tuple[str, int, int], list[dict[str, Any]]]:
