@@ -127,3 +127,25 @@ def test_headline_metrics_over_seeds():
     assert metrics["any_goal"].startswith("1.000")
     assert metrics["return"].startswith("8.750")
     assert maze_summary.headline_metrics(grids, contested=[])["contested_best"] == ""
+
+
+def test_an_arrival_step_measured_by_some_runs_only_says_over_how_many():
+    from sb3_delayed.evaluation import PerCellEvaluation
+
+    maze_map = np.ones((3, 4))
+    maze_map[1, 1:3] = 0
+    share = {"best": np.full((3, 4), np.nan), "deceptive": np.full((3, 4), np.nan)}
+    share["best"][1, 1:3] = [1.0, 1.0]
+    share["deceptive"][1, 1:3] = [0.0, 0.0]
+    mean_return = np.full((3, 4), np.nan)
+    mean_return[1, 1:3] = [10.0, 10.0]
+    goals = {"best": (1, 2), "deceptive": (1, 1)}
+    arrival = np.full((3, 4), np.nan)
+    arrival[1, 1:3] = [4.0, 1.0]
+    older = PerCellEvaluation("x", maze_map, goals, mean_return, share, 1)  # before arrivals were measured
+    newer = PerCellEvaluation("x", maze_map, goals, mean_return, share, 1, arrival_step=arrival)
+    assert maze_summary.headline_metrics([newer, newer], [(1, 1)])["arrival_step"] == "2.500 [2.500, 2.500]"
+    assert maze_summary.headline_metrics([older, newer, older], [(1, 1)])["arrival_step"] == (
+        "2.500 [2.500, 2.500] (1 of 3 runs)"
+    )
+    assert maze_summary.headline_metrics([older], [(1, 1)])["arrival_step"] == ""

@@ -61,7 +61,11 @@ def metrics_over_runs(runs: list[tuple[PerCellEvaluation, list[tuple[int, int]]]
     for grid, contested in runs:
         for name, value in run_metrics(grid, contested).items():
             per_run[name].append(value)
-    return mean_ci_text(per_run)
+    metrics = mean_ci_text(per_run)
+    measured = len(per_run["arrival_step"])
+    if 0 < measured < len(runs):  # older evaluations did not measure it: say over how many runs it is
+        metrics["arrival_step"] += f" ({measured} of {len(runs)} runs)"
+    return metrics
 
 
 def headline_metrics(grids: list[PerCellEvaluation], contested: list[tuple[int, int]]) -> dict[str, str]:
