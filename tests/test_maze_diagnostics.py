@@ -107,20 +107,30 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     assert sorted(path.name for path in (tmp_path / "diagnostics").iterdir()) == ["buffer.csv"]
 
 
-def test_headline_metrics_over_seeds():
+def _two_cell_grid(best: float, arrival_step: list[float] | None = None):
+    """A per-cell evaluation of a 3 x 4 maze with two free cells, (1, 1) (the deceptive goal) and (1, 2)
+    (the best goal): from (1, 1) a share ``best`` of the episodes reach the best goal, the rest the
+    deceptive one; from (1, 2) all reach the best goal. ``arrival_step``: the two cells' mean arrival steps
+    (``None``: an evaluation written before arrivals were measured)."""
     from sb3_delayed.evaluation import PerCellEvaluation
 
     maze_map = np.ones((3, 4))
     maze_map[1, 1:3] = 0
-    grids = []
-    for best in (1.0, 0.5):
-        share = {"best": np.full((3, 4), np.nan), "deceptive": np.full((3, 4), np.nan)}
-        share["best"][1, 1:3] = [best, 1.0]
-        share["deceptive"][1, 1:3] = [1.0 - best, 0.0]
-        mean_return = np.full((3, 4), np.nan)
-        mean_return[1, 1:3] = [10.0 * best, 10.0]
-        goals = {"best": (1, 2), "deceptive": (1, 1)}
-        grids.append(PerCellEvaluation("x", maze_map, goals, mean_return, share, 1))
+    share = {"best": np.full((3, 4), np.nan), "deceptive": np.full((3, 4), np.nan)}
+    share["best"][1, 1:3] = [best, 1.0]
+    share["deceptive"][1, 1:3] = [1.0 - best, 0.0]
+    mean_return = np.full((3, 4), np.nan)
+    mean_return[1, 1:3] = [10.0 * best, 10.0]
+    goals = {"best": (1, 2), "deceptive": (1, 1)}
+    arrival = None
+    if arrival_step is not None:
+        arrival = np.full((3, 4), np.nan)
+        arrival[1, 1:3] = arrival_step
+    return PerCellEvaluation("x", maze_map, goals, mean_return, share, 1, arrival_step=arrival)
+
+
+def test_headline_metrics_over_seeds():
+    grids = [_two_cell_grid(best) for best in (1.0, 0.5)]
     metrics = maze_summary.headline_metrics(grids, contested=[(1, 1)])
     # contested cell (1, 1): 1.0 and 0.5 over the two seeds; every episode reached a goal
     assert metrics["contested_best"].startswith("0.750 [0.500, 1.000]")
@@ -130,20 +140,8 @@ def test_headline_metrics_over_seeds():
 
 
 def test_an_arrival_step_measured_by_some_runs_only_says_over_how_many():
-    from sb3_delayed.evaluation import PerCellEvaluation
-
-    maze_map = np.ones((3, 4))
-    maze_map[1, 1:3] = 0
-    share = {"best": np.full((3, 4), np.nan), "deceptive": np.full((3, 4), np.nan)}
-    share["best"][1, 1:3] = [1.0, 1.0]
-    share["deceptive"][1, 1:3] = [0.0, 0.0]
-    mean_return = np.full((3, 4), np.nan)
-    mean_return[1, 1:3] = [10.0, 10.0]
-    goals = {"best": (1, 2), "deceptive": (1, 1)}
-    arrival = np.full((3, 4), np.nan)
-    arrival[1, 1:3] = [4.0, 1.0]
-    older = PerCellEvaluation("x", maze_map, goals, mean_return, share, 1)  # before arrivals were measured
-    newer = PerCellEvaluation("x", maze_map, goals, mean_return, share, 1, arrival_step=arrival)
+    older = _two_cell_grid(1.0)  # written before arrivals were measured
+    newer = _two_cell_grid(1.0, arrival_step=[4.0, 1.0])
     assert maze_summary.headline_metrics([newer, newer], [(1, 1)])["arrival_step"] == "2.500 [2.500, 2.500]"
     assert maze_summary.headline_metrics([older, newer, older], [(1, 1)])["arrival_step"] == (
         "2.500 [2.500, 2.500] (1 of 3 runs)"
