@@ -343,6 +343,16 @@ def test_the_sweep_bar_counts_resumed_steps_as_initial(tmp_path: Path, monkeypat
         assert (bar.initial, bar.n) == (3000, 4000)
 
 
+def test_the_bars_redraw_once_a_minute_into_a_log_file(monkeypatch):
+    """A background run's log (stderr not a terminal) gets a bar line a minute; a terminal twice a second."""
+    from sb3_delayed.compare import sweep
+
+    monkeypatch.setattr(sweep.sys.stderr, "isatty", lambda: False)
+    assert sweep.bar_min_interval_s() == 60.0
+    monkeypatch.setattr(sweep.sys.stderr, "isatty", lambda: True)
+    assert sweep.bar_min_interval_s() == 0.5
+
+
 def test_claim_takeover_has_one_winner(tmp_path: Path):
     root = tmp_path / "run"
     root.mkdir()

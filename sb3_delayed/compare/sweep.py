@@ -295,6 +295,12 @@ def _steps_done(job: Job) -> int:
     return min(history.timesteps[-1], job.n_timesteps) if len(history) else 0
 
 
+def bar_min_interval_s() -> float:
+    """How often a tqdm bar may redraw: twice a second on a terminal, once a minute in a log file (a
+    background run's log then gets a line a minute, not a line per update)."""
+    return 0.5 if sys.stderr.isatty() else 60.0
+
+
 @contextlib.contextmanager
 def sweep_progress(jobs: Sequence[Job], desc: str, enabled: bool = True, interval_s: float = 2.0):
     """A tqdm bar over the steps of all ``jobs`` (read from their evaluation histories every
@@ -308,7 +314,7 @@ def sweep_progress(jobs: Sequence[Job], desc: str, enabled: bool = True, interva
         unit="step",
         disable=not enabled,
         smoothing=0.05,
-        mininterval=0.5 if sys.stderr.isatty() else 60.0,  # a log file gets a line a minute
+        mininterval=bar_min_interval_s(),
     )
     finished = {"runs": 0}
     stop = threading.Event()

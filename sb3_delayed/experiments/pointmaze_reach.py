@@ -36,6 +36,7 @@ from sb3_delayed.compare.bootstrap import bootstrap_mean_ci
 from sb3_delayed.compare.models import load_model, newest_checkpoints
 from sb3_delayed.compare.scores import arm_colors, arm_order
 from sb3_delayed.compare.storage import atomic_write_text
+from sb3_delayed.compare.sweep import bar_min_interval_s
 
 
 def maze_distances(maze_map: list[list[Any]]) -> dict[tuple[int, int], dict[tuple[int, int], int]]:
@@ -236,7 +237,7 @@ def main(argv: list[str] | None = None) -> None:
             continue
         model = load_model(checkpoint)
         episodes = tqdm(range(args.episodes), desc=f"{arm} seed {seed}", unit="episode", leave=False,
-                        mininterval=0.5 if sys.stderr.isatty() else 60.0)  # fmt: skip
+                        mininterval=bar_min_interval_s())  # fmt: skip
         for k in episodes:
             rows.append(dict(arm=arm, seed=seed, steps=steps, episode=k, **rollout(model, env, k, distances)))
         success = np.mean([row["success"] for row in rows[-args.episodes :]])
