@@ -98,7 +98,10 @@ def test_each_budget_is_evaluated_once_and_summarised(tmp_path):
             f"| UMaze | GSAC (D=1, mass) | 0 | {metrics} |" in table and f"Per maze, {steps} steps:" in table
         )
         grid = PerCellEvaluation.load(str(folder / f"cells_{steps}.npz"))
-        assert len(read_csv(tmp_path / f"per_cell{tag}.csv")) == np.isfinite(grid.mean_return).sum()
+        cells = read_csv(tmp_path / f"per_cell{tag}.csv")
+        assert len(cells) == np.isfinite(grid.mean_return).sum()
+        arrived = [row["arrival_step"] != "" for row in cells]
+        assert arrived == [np.isfinite(grid.arrival_step[int(row["row"]), int(row["col"])]) for row in cells]
     assert (tmp_path / "UMaze_240.png").is_file() and (tmp_path / "UMaze.png").is_file()
     assert mazes.finished_runs(tmp_path, None)[("UMaze", "gsac_mass")][0][0] == 0  # the newest budget
 
@@ -134,6 +137,19 @@ def test_pooled_rows_and_the_contested_cell_table():
     assert "| GSAC (D=1, mass) | 0 | 0.2 |" in table
     assert "| GSAC (D=1, mass) | 3 4 | 0.6 (2 seeds) | 1 (2 seeds) |" in table
     assert "| arm | seeds | (1, 2) | (1, 3) |" in table
+
+
+def test_the_per_cell_arrival_step_is_written_where_an_episode_arrived():
+    maze_map = np.ones((3, 4))
+    maze_map[1, 1:3] = 0
+    share = {"best": np.full((3, 4), np.nan), "deceptive": np.full((3, 4), np.nan)}
+    share["best"][1, 1:3], share["deceptive"][1, 1:3] = [0.5, 0.0], [0.0, 0.0]
+    arrival = np.full((3, 4), np.nan)
+    arrival[1, 1] = 12.34
+    grid = PerCellEvaluation("x", maze_map, {"best": (1, 1), "deceptive": (1, 2)}, share["best"], share, 1)
+    assert maze_summary.arrival_text(grid, 1, 1) == ""  # written before arrival steps were measured
+    grid.arrival_step = arrival
+    assert [maze_summary.arrival_text(grid, 1, col) for col in (1, 2)] == ["12.3", ""]
 
 
 def test_comparison_with_the_defaults_matches_scipy():

@@ -1,9 +1,10 @@
 """The summary of the maze study (its last stage): tables and figures of the per-cell evaluations of one
 budget, for the arms named in ``arm_names`` (arm -> label, in the tables' order).
 
-``summarize`` writes ``per_cell<tag>.csv`` (one row per run and cell), ``summary<tag>.csv`` and
-``summary<tag>.md`` (per maze and arm, then per arm over both mazes, with 95% bootstrap CIs over runs, the
-tests against the reference arms and the contested cells seed by seed) and one figure per maze
+``summarize`` writes ``per_cell<tag>.csv`` (one row per run and cell, with the mean arrival step of its
+episodes that reached a goal), ``summary<tag>.csv`` and ``summary<tag>.md`` (per maze and arm, then per arm
+over both mazes, with 95% bootstrap CIs over runs, the tests against the reference arms and the contested
+cells seed by seed) and one figure per maze
 (``<maze><tag>.png``). The contested cells are those where the scripted arrival times of ``geometry.csv``
 make a ``gamma = 0.99`` agent prefer the deceptive goal.
 """
@@ -41,6 +42,14 @@ def run_metrics(grid: PerCellEvaluation, contested: list[tuple[int, int]]) -> di
     if grid.arrival_step is not None and np.any(np.isfinite(grid.arrival_step)):
         metrics["arrival_step"] = float(np.nanmean(grid.arrival_step))
     return metrics
+
+
+def arrival_text(grid: PerCellEvaluation, row: int, col: int) -> str:
+    """The mean arrival step of a cell's episodes that reached a goal; empty where none did or where the
+    evaluation did not measure it."""
+    if grid.arrival_step is None or not np.isfinite(grid.arrival_step[row, col]):
+        return ""
+    return f"{grid.arrival_step[row, col]:.1f}"
 
 
 def mean_ci_text(per_run: dict[str, list[float]]) -> dict[str, str]:
@@ -286,7 +295,7 @@ def summarize(
     per_cell.write(f"# {command}\n")
     cell_writer = csv.writer(per_cell, lineterminator="\n")
     cell_writer.writerow(
-        ["maze", "algo", "seed", "row", "col", "mean_return", "best_share", "deceptive_share"]
+        ["maze", "algo", "seed", "row", "col", "mean_return", "best_share", "deceptive_share", "arrival_step"]
     )
     summary_rows = []
     for (maze_name, algo), seeds in sorted(
@@ -304,6 +313,7 @@ def summarize(
                         f"{grid.mean_return[row, col]:.4f}",
                         f"{grid.goal_share['best'][row, col]:.4f}",
                         f"{grid.goal_share['deceptive'][row, col]:.4f}",
+                        arrival_text(grid, row, col),
                     ]
                 )
         average = PerCellEvaluation.average([grid for _, grid in seeds])
