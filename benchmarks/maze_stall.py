@@ -22,11 +22,12 @@ Usage::
 
     python benchmarks/maze_stall.py --out results/mazes_once_100k
     python benchmarks/maze_stall.py --out results/mazes_once_100k --arms gsac_w01 --seeds 0
+    python benchmarks/maze_stall.py --out results/mazes_once_100k --arms sac --seeds 1 2 --stall-dir stall_sac
 
 Writes ``stall/episodes.csv`` (one row per episode), ``stall/margins.csv`` (one row per state next to a
 goal), ``stall/values.csv`` (one row per run: the medians of 3.) and ``stall/distance.png`` (median
 distance to the nearest goal over the episode, per arm) in the results folder, each CSV headed by the
-command.
+command; ``--stall-dir`` names another folder than ``stall`` (a subset measured apart from the rest).
 """
 
 from __future__ import annotations
@@ -209,6 +210,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--arms", nargs="+", default=None, help="default: every arm with a checkpoint")
     parser.add_argument("--seeds", type=int, nargs="+", default=None)
     parser.add_argument("--episodes", type=int, default=2, help="episodes per start cell")
+    parser.add_argument(
+        "--stall-dir", default="stall", help="folder under --out for the outputs (default: stall)"
+    )
     args = parser.parse_args(argv)
     command = "python benchmarks/maze_stall.py " + " ".join(sys.argv[1:] if argv is None else argv)
     env_kwargs = read_json(args.out / "env_kwargs.json") or {}
@@ -236,7 +240,7 @@ def main(argv: list[str] | None = None) -> None:
         )
     if not all_episodes:
         raise SystemExit(f"no checkpoint under {args.out / 'models'}")
-    stall = args.out / "stall"
+    stall = args.out / args.stall_dir
     stall.mkdir(exist_ok=True)
     write_commented_csv(stall / "episodes.csv", all_episodes, EPISODE_COLUMNS, command)
     write_commented_csv(stall / "margins.csv", all_margins, MARGIN_COLUMNS, command)

@@ -58,6 +58,11 @@ def test_stall_measurements_of_a_tiny_model(tmp_path):
     np.testing.assert_allclose(
         [float(v) for v in values["policy_levels"].split()], np.median(own, 0), rtol=1e-3
     )
+    # another subset into another folder: the first folder's files stay as they were
+    before = (tmp_path / "stall" / "episodes.csv").read_text()
+    maze_stall.main(["--out", str(tmp_path), "--episodes", "1", "--seeds", "0", "--stall-dir", "stall_seed0"])
+    assert (tmp_path / "stall" / "episodes.csv").read_text() == before
+    assert len(read_rows(tmp_path / "stall_seed0" / "episodes.csv")) == len(episodes)
     assert int(values["states"]) == len(margins)
     assert float(values["alpha"]) == pytest.approx(float(model.log_ent_coef.detach().exp()), rel=1e-5)
 
