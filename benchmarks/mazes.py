@@ -139,6 +139,15 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     ),
     # the stationary candidate: a termination enters an absorbing state paying (1 - gamma_0) r per step
     "gsac_absorbing": ("gsac", {**W01, "terminal_targets": "absorbing"}),
+    # the hover diagnosis (one change each against sac_g997 / gsac_w01, same seeds): SAC at gamma 0.997 as
+    # GSAC delay 0 (SAC's update) with targets that do not back up the entropy bonus (the actor keeps it)
+    "sac_g997_noent": ("gsac", {"delay": 0, "gammas": [0.997], "backup_entropy": False}),
+    # SAC at gamma 0.997 with the learnt temperature starting at 0.01 instead of 1
+    "sac_g997_alpha001": ("sac", {"gamma": 0.997, "ent_coef": "auto_0.01"}),
+    # GSAC's default criterion with targets that do not back up the entropy bonus
+    "gsac_w01_noent": ("gsac", {**W01, "backup_entropy": False}),
+    # the decreasing far-sighted criterion with targets that do not back up the entropy bonus
+    "gsac_toward997_noent": ("gsac", {**TOWARD_997_ARGS, "backup_entropy": False}),
 }
 ALGO_NAMES = {
     "sac": "SAC",
@@ -157,6 +166,10 @@ ALGO_NAMES = {
     "gsac_episode_tl": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start, time limit ends it)",
     "gsac_episode_last": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start, truncation at its last step)",
     "gsac_toward997_episode_tl": "GSAC (D=3, toward gamma 0.997, from the episode start, time limit ends it)",
+    "sac_g997_noent": "SAC (gamma 0.997, targets without the entropy bonus)",
+    "sac_g997_alpha001": "SAC (gamma 0.997, temperature starting at 0.01)",
+    "gsac_w01_noent": "GSAC (Phi_0 + 0.1 Phi_1, targets without the entropy bonus)",
+    "gsac_toward997_noent": "GSAC (D=3, toward gamma 0.997, targets without the entropy bonus)",
 }
 ALGOS = tuple(ARMS)
 #: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the

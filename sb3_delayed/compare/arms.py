@@ -29,6 +29,8 @@ GSAC_ONLY_KEYS = frozenset(
         "entropy_scale",
         "terminal_targets",
         "criterion_origin",
+        "truncated_elapsed_step",
+        "backup_entropy",
     }
 )
 #: The override of ``sac:matched``.

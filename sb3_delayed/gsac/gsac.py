@@ -107,6 +107,11 @@ class GSAC(SAC):
         that the final observation of an episode cut by its time limit carries, from which that truncation
         bootstraps: ``"next"`` (its count ``n + 1``) or ``"last"`` (``n``, the last step's: at a fixed time
         limit no transition starts at ``n + 1``). Measured not to help (docs/gsac.md).
+    :param backup_entropy: Whether the critics' targets back up the entropy bonus (SAC's soft value
+        ``V(s') = min_j Qbar(s', a') - alpha log pi(a'|s')``); False drops it from the targets,
+        ``V(s') = min_j Qbar(s', a')``, while the actor keeps its ``alpha log pi`` term. A termination then
+        forfeits no entropy stream (worth about ``alpha H / (1 - gamma)`` with a learnt temperature that
+        starts at 1): docs/gsac.md, "The hover next to a goal that ends the episode".
     :param fast_update: Deprecated, no effect: GSAC has one update (the former fast step).
 
     Why the defaults are what they are, with the measurements: ``docs/gsac.md``.
@@ -152,6 +157,7 @@ class GSAC(SAC):
         terminal_targets: str = "cut",
         criterion_origin: str = "state",
         truncated_elapsed_step: str = "next",
+        backup_entropy: bool = True,
         ent_coef: str | float = "auto",
         target_update_interval: int = 1,
         target_entropy: str | float = "auto",
@@ -179,6 +185,7 @@ class GSAC(SAC):
         self.truncated_elapsed_step = check_choice(
             truncated_elapsed_step, "truncated_elapsed_step", TRUNCATED_ELAPSED_STEPS
         )
+        self.backup_entropy = check_bool(backup_entropy, "backup_entropy")
         self.compile_update = check_bool(compile_update, "compile_update")
         self.flush_denormals = check_bool(flush_denormals, "flush_denormals")
         if fast_update is not None:
@@ -328,8 +335,9 @@ class GSAC(SAC):
             next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
         # V_i(s') = min_j Qbar_{i,j}(s', a') - alpha * log pi(a'|s'),  (D+1, B)
         next_q_values = self.critic_target(replay_data.next_observations, next_actions)
-        next_min_q = next_q_values.min(dim=1).values / self._level_scales[:, None]
-        next_values = next_min_q - ent_coef * next_log_prob.reshape(1, -1)
+        next_values = next_q_values.min(dim=1).values / self._level_scales[:, None]
+        if getattr(self, "backup_entropy", True):  # backup_entropy=False: V_i(s') = min_j Qbar_{i,j}(s', a')
+            next_values = next_values - ent_coef * next_log_prob.reshape(1, -1)
         # target_d = R_d + (1 - terminated) * sum_{i<=d} W[i, d] * V_i(s_k),  (B, D+1)
         bootstrap = th.matmul(next_values.T.unsqueeze(1), bootstrap_weights).squeeze(1)
         if self.terminal_targets == "absorbing":  # + terminated * r_last (g Gamma^{k-1})_d; level 0: + 0
