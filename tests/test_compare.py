@@ -155,6 +155,22 @@ def test_entries_that_differ_are_refused_by_name(tiny_conf: Path):
     assert "differ in ['batch_size'] (allowed)" in notes[0] and "sac_matched is SAC with gamma" in notes[1]
 
 
+def test_entries_can_come_from_another_env_id(tiny_conf: Path):
+    # rl-zoo's files list FetchReach-v1; the runs of FetchReach-v4 take that entry, never the default
+    for algo in ("sac", "gsac"):
+        path = tiny_conf / f"{algo}.yml"
+        path.write_text(path.read_text().replace("Pendulum-v1:", "Old-v1:") + "default:\n  batch_size: 8\n")
+    files = {"sac": tiny_conf / "sac.yml", "gsac": tiny_conf / "gsac.yml"}
+    arms = parse_arms(["sac", "gsac"])
+    entries, notes = arm_entries(arms, "New-v4", files, entry_from="Old-v1")
+    assert entries["sac"]["batch_size"] == 32 and entries["gsac"]["delay"] == 1
+    note = "New-v4: every arm reads its file's entry of Old-v1 (--entry-from; gsac: gsac.yml, sac: sac.yml)"
+    assert note in notes
+    assert arm_entries(arms, "New-v4", files)[0]["sac"]["batch_size"] == 8  # without it: the default entry
+    with pytest.raises(ArmError, match="--entry-from New-v4=Missing-v1: .* no entry for 'Missing-v1'$"):
+        arm_entries(arms, "New-v4", files, entry_from="Missing-v1")
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -162,6 +178,8 @@ def test_entries_that_differ_are_refused_by_name(tiny_conf: Path):
         (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "sac", "tqcc"], "unknown algorithm 'tqcc'"),
         (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "sac:gamma"], "is not KEY=VALUE"),
         (["--envs", "Pendulum-v1", "--steps", "100", "--conf-file", "sac"], "--conf-file expects KEY=VALUE"),
+        (["--envs", "Pendulum-v1", "--steps", "100", "--entry-from", "Pendulum-v1"], "expects ENV=SOURCE"),
+        (["--envs", "Pendulum-v1", "--steps", "100", "--entry-from", "Hopper-v5=Hopper-v4"], "not one of"),
         # refused before any run trains: a key no one knows, a text where a number goes
         (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "sac:gama=0.9"], "hyperparameter 'gama'"),
         (["--envs", "Pendulum-v1", "--steps", "100", "--arms", "sac:gamma=abc"], "gamma must be a number"),
@@ -245,7 +263,12 @@ def test_a_killed_sweep_resumes_without_gap_or_duplicate_and_extends(tmp_path: P
         "gsac": [100, 200, 300, 400, 500, 600],
         "sac": [100, 200, 300, 400, 500, 600],
     }
-    assert read_json(results / "runs/Pendulum-v1/gsac/seed_0/run.json")["resumes"] >= 1
+    gsac_run = read_json(results / "runs/Pendulum-v1/gsac/seed_0/run.json")
+    assert gsac_run["resumes"] >= 1
+    # every option the model resolved, after defaults (the criterion's weights GSAC chose among them)
+    options = gsac_run["options"]
+    assert options["delay_weights"] == [1.0, 0.1] and options["backup_entropy"] is True
+    assert "delay" not in resumed["options"] and resumed["options"]["gamma"] == 0.99
     assert "budget 600 steps: 0 runs done, 2 to run" in extended.stdout
     again = run(600)
     assert "budget 600 steps: 2 runs done, 0 to run" in again.stdout

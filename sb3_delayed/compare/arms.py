@@ -154,8 +154,9 @@ def parse_arms(specs: list[str], known_algos: set[str] | None = None) -> list[Ar
 # ----------------------------------------------------------------------------------------------
 # Entries
 # ----------------------------------------------------------------------------------------------
-def read_entry(config: Path, env_id: str) -> dict[str, Any]:
-    """The entry of ``env_id`` in an rl-zoo file, else its ``default`` entry; ``ArmError`` if neither."""
+def read_entry(config: Path, env_id: str, use_default: bool = True) -> dict[str, Any]:
+    """The entry of ``env_id`` in an rl-zoo file, else its ``default`` entry (unless ``use_default`` is
+    False); ``ArmError`` if neither."""
     try:
         with open(config) as handle:
             table = yaml.load(handle, Loader=yaml.UnsafeLoader)  # rl-zoo's own files use python tags
@@ -165,9 +166,10 @@ def read_entry(config: Path, env_id: str) -> dict[str, Any]:
         raise ArmError(f"{config} is not an rl-zoo hyperparameter file (a mapping of env ids to entries)")
     if env_id in table:
         return dict(table[env_id])
-    if "default" in table:
+    if use_default and "default" in table:
         return dict(table["default"])
-    raise ArmError(f"{config} has no entry for {env_id!r} and no 'default' entry")
+    fallback = " and no 'default' entry" if use_default else ""
+    raise ArmError(f"{config} has no entry for {env_id!r}{fallback}")
 
 
 def arm_entry(arm: Arm, base_entry: dict[str, Any]) -> dict[str, Any]:

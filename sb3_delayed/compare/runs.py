@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib
 import json
 import os
 import shutil
@@ -44,6 +43,7 @@ from sb3_delayed.compare.storage import (
     run_dir,
     save_replay_buffer,
 )
+from sb3_delayed.envs import import_gym_packages
 
 #: A resumed run reseeds its RNGs with ``seed + RESUME_SEED_STRIDE * n_resumes``.
 RESUME_SEED_STRIDE = 1_000_003
@@ -117,8 +117,7 @@ def build_experiment(job: Job, seed: int, trained_agent: str):
     from sb3_delayed.zoo.experiment import DelayedExperimentManager
 
     register_algorithms()
-    for package in job.gym_packages:
-        importlib.import_module(package)
+    import_gym_packages(job.gym_packages)
     config = run_dir(job.results_dir, job.env_id, job.arm, job.seed) / "hyperparams.yml"
     config.parent.mkdir(parents=True, exist_ok=True)
     config.write_text(entry_yaml(job.env_id, job.entry))
@@ -358,6 +357,48 @@ def run_job(job: Job) -> dict[str, Any]:
         release_claim(ckpt_dir)
 
 
+#: Constructor arguments that are not options of the learner (the env, logging, the device, the seed)
+_NOT_OPTIONS = frozenset(
+    {"self", "policy", "env", "verbose", "seed", "device", "tensorboard_log", "_init_setup_model"}
+    | {"fast_update"}
+)
+
+
+def resolved_options(model: Any) -> dict[str, Any]:
+    """Every constructor option of ``model``'s algorithm as the model resolved it (after defaults, e.g.
+    GSAC's ``delay_weights`` or a learnt ``ent_coef``'s start): one entry per argument of its class's
+    ``__init__`` (and its bases') that the model holds under that name, in JSON-safe form (other objects
+    as their ``repr``), so that a run's ``run.json`` says what trained even after a default changes."""
+    import enum
+    import inspect
+
+    def json_safe(value: Any) -> Any:
+        if value is None or isinstance(value, (bool, int, float, str)):
+            return value
+        if isinstance(value, (list, tuple)):
+            return [json_safe(item) for item in value]
+        if isinstance(value, dict):
+            return {str(key): json_safe(item) for key, item in value.items()}
+        if isinstance(value, type):
+            return value.__name__
+        if isinstance(value, enum.Enum):
+            return json_safe(value.value)
+        if isinstance(value, np.generic):
+            return value.item()
+        return repr(value)
+
+    options: dict[str, Any] = {}
+    for cls in type(model).__mro__:
+        init = vars(cls).get("__init__")
+        if init is None or cls is object:
+            continue
+        for name in inspect.signature(init).parameters:
+            if name in options or name in _NOT_OPTIONS or name.startswith("*") or not hasattr(model, name):
+                continue
+            options[name] = json_safe(getattr(model, name))
+    return dict(sorted(options.items()))
+
+
 def _run_claimed_job(job: Job) -> dict[str, Any]:
     out_dir = run_dir(job.results_dir, job.env_id, job.arm, job.seed)
     ckpt_dir = checkpoint_root(job.results_dir, job.env_id, job.arm, job.seed)
@@ -438,6 +479,7 @@ def _run_claimed_job(job: Job) -> dict[str, Any]:
         "config": "hyperparams.yml",
         "entry": json.loads(json.dumps(job.entry, default=str)),
         "hyperparams": {k: v for k, v in saved_hyperparams.items()},
+        "options": resolved_options(model),
     }
     atomic_write_json(info_path, info)
 

@@ -87,18 +87,32 @@ def arm_entries(
     env_kwargs: dict[str, Any] | None = None,
     allow_different_entries: bool = False,
     overrides: dict[str, Any] | None = None,
+    entry_from: str | None = None,
 ) -> tuple[dict[str, dict[str, Any]], list[str]]:
     """Each arm's entry for ``env_id`` and the lines saying how the SAC and GSAC entries relate.
 
     Raises ``ArmError`` naming the keys when the SAC and GSAC entries differ beyond GSAC's own keys
-    (unless ``allow_different_entries``)."""
-    base = {algo: read_entry(path, env_id) for algo, path in files.items()}
+    (unless ``allow_different_entries``).
+
+    :param entry_from: read the files' entries of this id instead (e.g. ``"FetchReach-v1"`` for
+        ``FetchReach-v4``, a version rl-zoo's files do not list): each file must have it (no ``default``
+        entry stands in), and a note says so
+    """
+    notes = []
+    if entry_from is None:
+        base = {algo: read_entry(path, env_id) for algo, path in files.items()}
+    else:
+        try:
+            base = {algo: read_entry(path, entry_from, use_default=False) for algo, path in files.items()}
+        except ArmError as error:
+            raise ArmError(f"--entry-from {env_id}={entry_from}: {error}") from None
+        sources = ", ".join(f"{algo}: {path.name}" for algo, path in sorted(files.items()))
+        notes.append(f"{env_id}: every arm reads its file's entry of {entry_from} (--entry-from; {sources})")
     if env_kwargs:
         base = {
             algo: {**entry, "env_kwargs": {**entry.get("env_kwargs", {}), **env_kwargs}}
             for algo, entry in base.items()
         }
-    notes = []
     if "sac" in base and "gsac" in base:
         differences = {
             key: values
@@ -446,6 +460,7 @@ def compare(
     conf_files: dict[str, str] | None = None,
     env_kwargs: dict[str, Any] | None = None,
     overrides: dict[str, Any] | None = None,
+    entry_from: dict[str, str] | None = None,
     gym_packages: Sequence[str] = (),
     eval_freq: int | None = None,
     eval_episodes: int = 10,
@@ -477,6 +492,9 @@ def compare(
     :param conf_files: ``{algo: path}`` files replacing those of ``conf_dir``
     :param env_kwargs: keyword arguments of every env (merged into the entries' ``env_kwargs``)
     :param overrides: hyperparameters set for every arm (under each arm's own overrides)
+    :param entry_from: ``{env_id: source_id}``: the env's runs take the files' entries of ``source_id``
+        (``{"FetchReach-v4": "FetchReach-v1"}``: rl-zoo's files list the older version only); stated in
+        ``arms.txt``
     :param eval_freq: steps between evaluations (``eval_episodes`` deterministic episodes each); default
         ``default_eval_freq`` of the budgets (5,000 for budgets of 50k and 100k, 200 for 2,000)
     :param checkpoint_freq: steps between checkpoints, a multiple of ``eval_freq`` (default: ``eval_freq``)
@@ -494,24 +512,24 @@ def compare(
     from sb3_delayed.zoo import register_algorithms
 
     register_algorithms()
-    import importlib
-
     import rl_zoo3.train
 
-    for package in gym_packages:
-        importlib.import_module(package)
+    from sb3_delayed.envs import import_gym_packages
+
+    import_gym_packages(gym_packages)  # (gymnasium-robotics patched where this MuJoCo needs it)
     if not envs or not arms or not seeds or not steps:
         raise ArmError("compare needs at least one env, arm, seed and budget")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ArmError(f"workers must be an integer >= 1, got {workers!r}")
     _check_envs(envs)
+    entry_from = _check_entry_from(entry_from, envs)
     _check_packages(report, ray_address)
     parsed = parse_arms(list(arms), set(rl_zoo3.train.ALGOS))
     files = config_files({arm.algo for arm in parsed}, conf_dir, conf_files)
     entries, notes = {}, []
     for env_id in envs:
         entries[env_id], env_notes = arm_entries(
-            parsed, env_id, files, env_kwargs, allow_different_entries, overrides
+            parsed, env_id, files, env_kwargs, allow_different_entries, overrides, entry_from.get(env_id)
         )
         notes += env_notes
     for line in notes:
@@ -582,6 +600,20 @@ def _check_packages(report: bool, ray_address: str | None) -> None:
     for package, (extra, wanted) in needed.items():
         if wanted and importlib.util.find_spec(package) is None:
             raise ImportError(f"{package} is needed here: pip install 'sb3-delayed[{extra}]'")
+
+
+def _check_entry_from(entry_from: dict[str, str] | None, envs: Sequence[str]) -> dict[str, str]:
+    """``entry_from`` checked: ids of compared envs mapped to non-empty ids (``ArmError`` otherwise)."""
+    if entry_from is None:
+        return {}
+    if not isinstance(entry_from, dict):
+        raise ArmError(f"entry_from must map env ids to the ids whose entries they take, got {entry_from!r}")
+    for env_id, source in entry_from.items():
+        if env_id not in envs:
+            raise ArmError(f"--entry-from names {env_id!r}, not one of the compared envs {list(envs)}")
+        if not isinstance(source, str) or not source.strip():
+            raise ArmError(f"--entry-from {env_id}=...: the source must be an env id, got {source!r}")
+    return {env_id: source.strip() for env_id, source in entry_from.items()}
 
 
 def _check_envs(envs: Sequence[str]) -> None:

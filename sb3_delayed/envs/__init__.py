@@ -1,11 +1,19 @@
 """Gymnasium environments of sb3-delayed, registered under the ``sb3_delayed/`` namespace.
 
 Entry points are strings, so registering costs nothing: each module is imported on ``gym.make``.
+:func:`import_gym_packages` imports the modules that register other environments (``--gym-packages``),
+with gymnasium-robotics made to work on newer MuJoCo releases (``sb3_delayed.envs.robotics``).
 """
 
 from __future__ import annotations
 
+import importlib
+import warnings
+from collections.abc import Sequence
+
 import gymnasium as gym
+
+from sb3_delayed.envs import robotics
 
 # id -> (entry point, max_episode_steps)
 ENV_IDS: dict[str, tuple[str, int]] = {
@@ -25,4 +33,21 @@ def register_envs() -> None:
             gym.register(id=env_id, entry_point=entry_point, max_episode_steps=max_episode_steps)
 
 
+def import_gym_packages(packages: Sequence[str]) -> None:
+    """Import each module of ``packages`` (they register environments, as rl-zoo's ``--gym-packages``), then
+    patch gymnasium-robotics' joint helpers where the installed MuJoCo needs it (when it is imported).
+
+    :raises ImportError: a package cannot be imported (the message names it)
+    """
+    if isinstance(packages, str):
+        raise TypeError(f"packages must be a sequence of module names, not the string {packages!r}")
+    for package in packages:
+        importlib.import_module(package)
+    robotics.patch_if_imported()
+
+
 register_envs()
+try:  # gymnasium-robotics imported before sb3_delayed
+    robotics.patch_if_imported()
+except RuntimeError as error:  # a MuJoCo the patch does not cover: only its robotics envs fail, when made
+    warnings.warn(str(error), stacklevel=2)

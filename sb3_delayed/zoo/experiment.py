@@ -4,7 +4,8 @@ The zoo's own entry points do all the work; sb3-delayed only
 
 - registers GSAC (:func:`~sb3_delayed.zoo.registry.register_algorithms`),
 - imports ``sb3_delayed`` in the zoo's ``--gym-packages`` (so our environments are registered,
-  SubprocVecEnv workers included),
+  SubprocVecEnv workers included), and makes gymnasium-robotics' joint helpers work on the installed
+  MuJoCo once the zoo has imported the packages (``sb3_delayed.envs.robotics``),
 - makes the shipped ``zoo_hyperparams/<algo>.yml`` the default ``--conf-file`` (``--conf-file paper``
   selects ``zoo_hyperparams/paper/<algo>.yml``),
 - checks each hyperparameter entry before any environment is stepped: unknown keys when the file is
@@ -24,6 +25,7 @@ import rl_zoo3.train
 from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_delayed.envs.robotics import patch_if_imported
 from sb3_delayed.zoo.hyperparams import (
     HyperparameterError,
     check_hyperparameter_names,
@@ -51,6 +53,7 @@ class DelayedExperimentManager(ExperimentManager):
         algo = kwargs["algo"] if "algo" in kwargs else args[1]
         if config is None or config == "paper":
             config = shipped_config(algo, config) or config
+        patch_if_imported()  # the zoo has imported --gym-packages by now; gymnasium-robotics may need it
         super().__init__(*args, config=config, **kwargs)
         if self.args is not None:
             # record the file actually read in args.yml
@@ -178,6 +181,14 @@ def enjoy(argv: Sequence[str]) -> None:
     argv = _with_option(_with_gym_package(list(argv)), ("-f", "--folder"), "logs")
     # the zoo skips the replay memory of the off-policy algorithms it lists by name; do the same for ours
     loaders = {**algos, **{name: _ReplayFreeLoader(cls) for name, cls in delayed_algorithms().items()}}
-    with _patched(rl_zoo3.enjoy, "ALGOS", loaders):
+    make_test_env = rl_zoo3.enjoy.create_test_env
+
+    def create_test_env(*args: Any, **kwargs: Any) -> VecEnv:
+        patch_if_imported()  # after the zoo imported --gym-packages, before it makes the env
+        return make_test_env(*args, **kwargs)
+
+    with _patched(rl_zoo3.enjoy, "ALGOS", loaders), _patched(
+        rl_zoo3.enjoy, "create_test_env", create_test_env
+    ):
         with _command_line("sb3-delayed enjoy", argv):
             rl_zoo3.enjoy.enjoy()
