@@ -32,6 +32,17 @@ def _key_values(pairs: Sequence[str], flag: str) -> dict[str, Any]:
     return values
 
 
+def _env_pairs(pairs: Sequence[str], flag: str) -> dict[str, str]:
+    """``ENV=SOURCE`` pairs as a dict (env ids are not YAML: ``FetchReach-v1`` stays a string)."""
+    values: dict[str, str] = {}
+    for pair in pairs:
+        key, equals, value = pair.partition("=")
+        if not equals or not key.strip() or not value.strip():
+            raise ArmError(f"{flag} expects ENV=SOURCE, got {pair!r}")
+        values[key.strip()] = value.strip()
+    return values
+
+
 def compare_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sb3-delayed compare",
@@ -52,6 +63,13 @@ def compare_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--conf-file", nargs="*", default=[], metavar="ALGO=PATH", help="a zoo file for one algorithm"
+    )
+    parser.add_argument(
+        "--entry-from",
+        nargs="*",
+        default=[],
+        metavar="ENV=SOURCE",
+        help="ENV's runs take the files' entries of SOURCE (e.g. FetchReach-v4=FetchReach-v1)",
     )
     parser.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE", help="for every env")
     parser.add_argument(
@@ -98,6 +116,7 @@ def compare_main(argv: Sequence[str]) -> None:
         conf_dir=args.conf_dir,
         conf_files={algo: str(path) for algo, path in conf_files.items()},
         env_kwargs=_key_values(args.env_kwargs, "--env-kwargs") or None,
+        entry_from=_env_pairs(args.entry_from, "--entry-from") or None,
         gym_packages=args.gym_packages,
         eval_freq=args.eval_freq,
         eval_episodes=args.eval_episodes,
@@ -137,12 +156,10 @@ def add_report_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_report(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
     """``make_report`` with the parsed options of :func:`add_report_arguments`; prints the summary."""
-    import importlib
-
     from sb3_delayed.compare.report import make_report, summary_markdown
+    from sb3_delayed.envs import import_gym_packages
 
-    for package in args.gym_packages:
-        importlib.import_module(package)
+    import_gym_packages(args.gym_packages)
     best = {env: float(score) for env, score in _key_values(args.best_scores, "--best-scores").items()}
     rows = make_report(
         args.results_dir,
@@ -163,6 +180,22 @@ def report_main(argv: Sequence[str]) -> None:
     parser = argparse.ArgumentParser(
         prog="sb3-delayed report", description="Statistics and figures of a results folder of compare."
     )
-    parser.add_argument("results_dir")
+    parser.add_argument("results_dir", nargs="?", help="a compare folder (not with --at-a-glance)")
+    parser.add_argument(
+        "--at-a-glance",
+        metavar="TASKS_YML",
+        default=None,
+        help="GSAC against SAC on every task of the file, one row each (sb3_delayed.compare.glance); "
+        "writes gsac_vs_sac.csv/.md/.png beside it",
+    )
     add_report_arguments(parser)
-    run_report(parser.parse_args(list(argv)), "sb3-delayed report " + shlex.join(argv))
+    args = parser.parse_args(list(argv))
+    command = "sb3-delayed report " + shlex.join(argv)
+    if (args.results_dir is None) == (args.at_a_glance is None):
+        parser.error("give either a results folder or --at-a-glance TASKS_YML")
+    if args.at_a_glance is not None:
+        from sb3_delayed.compare.glance import at_a_glance, glance_markdown
+
+        print(glance_markdown(at_a_glance(args.at_a_glance, command, args.reps), command), end="")
+        return
+    run_report(args, command)
