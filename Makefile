@@ -20,8 +20,11 @@ $(STAMP): $(PY) setup.cfg pyproject.toml
 
 install: $(STAMP)
 
+# options of the demo: `make demo DEMO_ARGS=--full` adds the learning runs (minutes); see docs/getting_started.md
+DEMO_ARGS ?=
+
 demo: $(STAMP)
-	$(VENV)/bin/sb3-delayed demo
+	$(VENV)/bin/sb3-delayed demo $(DEMO_ARGS)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check sb3_delayed tests examples benchmarks

@@ -3,7 +3,8 @@
 
 ``train`` and ``enjoy`` are rl_zoo3's own scripts with GSAC registered, so they take every zoo flag;
 ``compare`` trains arms x envs x seeds (resumable) and ``report`` summarises its folder; ``plot`` draws
-GSAC against SAC from a log folder; ``demo`` is the quick tour run by ``make demo``.
+GSAC against SAC from a log folder; ``demo`` is the quick exact maze demo run by ``make demo``
+(``--full``: the longer tour with learning runs).
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ commands:
               sb3-delayed compare --envs Pendulum-v1 --arms sac gsac --seeds 0 1 --steps 2000
   report  IQM, probability of improvement, profiles and curves of a compare folder
   plot    learning curves of gsac against sac from a log folder, written to PNG
-  demo    GSAC on Pendulum-v1 and the corridor, geometric against delayed discount (make demo)
+  demo    which goal SAC's and GSAC's criteria reach in a maze, solved exactly in seconds
+          (make demo); --full: GSAC and SAC trained on Pendulum-v1, the corridor (minutes)
 
 'sb3-delayed COMMAND --help' lists the options of a command.
 """

@@ -122,7 +122,8 @@ def corridor_successes_by_walking(corridor, policy: np.ndarray) -> np.ndarray:
 def test_demo_trains_evaluates_solves_and_plots(tmp_path, capsys):
     from sb3_delayed.zoo.demo import demo_main
 
-    argv = ["-n", "150", "--eval-episodes", "1", "--training-evals", "1", "-o", str(tmp_path / "demo")]
+    argv = ["--full", "-n", "150", "--eval-episodes", "1", "--training-evals", "1"]
+    argv += ["-o", str(tmp_path / "demo")]
     result = demo_main([*argv, "-f", str(tmp_path / "logs")])
     out = capsys.readouterr().out
     # trained through `train` (the zoo's files), evaluated, mean return printed
@@ -154,7 +155,7 @@ def test_demo_trains_evaluates_solves_and_plots(tmp_path, capsys):
         assert solution.success_rate == walked.mean()
         assert f"D = {solution.delay} " in out and f"success rate {solution.success_rate:.4f}" in out
     assert delayed.success_rate > geometric.success_rate  # the delayed criterion crosses the penalty zone
-    summary = (tmp_path / "demo" / "summary.txt").read_text()
+    summary = (tmp_path / "demo" / "full_summary.txt").read_text()
     assert f"D = 5: success rate {delayed.success_rate:.4f}" in summary and "wall time" in summary
     gsac_text = "GSAC (D = 1, gammas = [0.99, 0.99], delay_weights = [1.0, 0.1])"  # the default criterion
     assert f"{gsac_text} on {ENV}, 150 steps, seed 0" in summary
@@ -164,8 +165,8 @@ def test_demo_trains_evaluates_solves_and_plots(tmp_path, capsys):
     assert sorted(path.name for path in result.figures) == ["corridor.png", "pendulum_gsac_vs_sac.png"]
     assert sorted(path.name for path in (tmp_path / "demo").iterdir()) == [
         "corridor.png",
+        "full_summary.txt",
         "pendulum_gsac_vs_sac.png",
-        "summary.txt",
     ]
     for path in result.figures:
         assert path.parent == tmp_path / "demo" and path.read_bytes()[:4] == b"\x89PNG"

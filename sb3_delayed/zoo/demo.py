@@ -1,4 +1,7 @@
-"""``sb3-delayed demo`` (what ``make demo`` runs): a few minutes' tour of the package.
+"""``sb3-delayed demo --full`` (``make demo DEMO_ARGS=--full``): a few minutes' tour with learning runs.
+
+``sb3-delayed demo`` without ``--full`` (what ``make demo`` runs) is the seconds-long exact maze demo of
+:mod:`sb3_delayed.zoo.maze_demo`; :func:`demo_main` picks between the two. With ``--full``:
 
 1. GSAC with delay D = 1 and stock SAC train on Pendulum-v1 for the same few thousand steps and seed,
    both through the same code path as ``sb3-delayed train`` (rl_zoo3, the shipped
@@ -9,14 +12,15 @@
    discount (D = 0) and a delayed one (D = 5, all gamma_d equal), from the gamma_0-optimal policy; the
    success rate is the share of start cells from which the policy ends in the best cell.
 3. Figures go to the output folder (default ``logs/demo/``, git-ignored; the figures committed under
-   ``results/demo/`` are made by the explicit ``sb3-delayed demo -o results/demo``):
+   ``results/demo/`` are made by the explicit ``sb3-delayed demo --full -o results/demo``):
    ``pendulum_gsac_vs_sac.png`` (learning curves of both algorithms), ``corridor.png`` (discount weights
-   and per-cell success), with ``summary.txt``.
+   and per-cell success), with ``full_summary.txt``.
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -25,11 +29,20 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
+from sb3_delayed.zoo.maze_demo import (
+    DEFAULT_OUTPUT_DIR,
+    MAZE_IDS,
+    MazeDemoResult,
+    command_line,
+    run_maze_demo,
+)
+
 ENV_ID = "Pendulum-v1"
 #: the demo's Pendulum algorithms, in training order (rl_zoo3 names): stock SAC, then GSAC
 ALGOS = ("sac", "gsac")
-DEFAULT_OUTPUT_DIR = "logs/demo"
 CORRIDOR_ID = "sb3_delayed/Corridor-v0"
+#: the full demo's summary file (``summary.txt`` is the maze demo's)
+FULL_SUMMARY = "full_summary.txt"
 
 
 @dataclass
@@ -221,13 +234,13 @@ def run_demo(
     :param n_timesteps: training steps on Pendulum-v1 (GSAC and SAC each)
     :param seed: seed of training and evaluation
     :param eval_episodes: episodes of the final evaluation
-    :param output_dir: folder of the figures and ``summary.txt`` (default ``logs/demo``, git-ignored)
+    :param output_dir: folder of the figures and ``full_summary.txt`` (default ``logs/demo``, git-ignored)
     :param log_folder: rl_zoo3 log folder of the training runs (``sb3-delayed enjoy -f`` replays them)
     :param corridor_delay: the delayed criterion's D on the corridor (compared with D = 0)
     :param corridor_gamma: the corridor's common discount gamma_0 = .. = gamma_D
     :param num_threads: torch threads (1 is fastest for these small networks on a few cores)
     :param training_evals: evaluations (2 episodes each) during training, for the learning curve
-    :param command: the command line to record in ``summary.txt`` (default: the ``run_demo`` call)
+    :param command: the command line to record in ``full_summary.txt`` (default: the ``run_demo`` call)
     :return: the measured numbers and the written files
     """
     import matplotlib
@@ -319,7 +332,7 @@ def run_demo(
     for figure in figures:
         print(f"  {figure}")
     seconds = time.perf_counter() - start
-    summary = output_dir / "summary.txt"
+    summary = output_dir / FULL_SUMMARY
     lines = [
         f"command: {command or f'run_demo(n_timesteps={n_timesteps}, seed={seed})'}",
         f"GSAC ({discount_text}) on {ENV_ID}, {n_timesteps} steps, seed {seed}: mean return over "
@@ -351,39 +364,67 @@ def run_demo(
     )
 
 
-def demo_main(argv: Sequence[str]) -> DemoResult:
-    """``sb3-delayed demo``: parse ``argv`` and call :func:`run_demo`."""
-    parser = argparse.ArgumentParser(prog="sb3-delayed demo", description=__doc__.split("\n")[0])
-    parser.add_argument(
-        "-n",
-        "--n-timesteps",
-        type=int,
-        default=6000,
-        help="training steps on Pendulum-v1 (GSAC and SAC each)",
+#: the options of the full demo (``--full``) and their defaults: :func:`run_demo`'s own
+FULL_DEFAULTS = {
+    name: parameter.default
+    for name, parameter in inspect.signature(run_demo).parameters.items()
+    if name not in ("output_dir", "command")
+}
+
+
+def demo_main(argv: Sequence[str]) -> MazeDemoResult | DemoResult:
+    """
+    ``sb3-delayed demo``: parse ``argv``, then run the exact maze demo
+    (:func:`~sb3_delayed.zoo.maze_demo.run_maze_demo`), or with ``--full`` the longer tour with learning
+    runs (:func:`run_demo`).
+    """
+    parser = argparse.ArgumentParser(
+        prog="sb3-delayed demo",
+        description=(
+            "Which goal SAC's criterion (gamma 0.99) and GSAC's (Phi_0 + 0.1 Phi_1) choose from every start "
+            "cell of a grid maze, solved exactly in seconds; --full: GSAC and SAC training on Pendulum-v1 "
+            "and the corridor (minutes)."
+        ),
     )
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--eval-episodes", type=int, default=10, help="episodes of the final evaluation")
+    parser.add_argument(
+        "--full",
+        action="store_true",
+        help="the longer tour: GSAC and SAC trained on Pendulum-v1, then the corridor solved (minutes)",
+    )
+    parser.add_argument(
+        "--maze",
+        choices=sorted(MAZE_IDS),
+        default=None,
+        help="the maze of the exact demo (default umaze)",
+    )
     parser.add_argument(
         "-o",
         "--output-dir",
         default=DEFAULT_OUTPUT_DIR,
-        help=f"folder of the figures and summary.txt (default {DEFAULT_OUTPUT_DIR}, git-ignored)",
+        help=f"folder of the figures and summary (default {DEFAULT_OUTPUT_DIR}, git-ignored)",
     )
-    parser.add_argument("-f", "--log-folder", default="logs", help="rl_zoo3 log folder of the training run")
-    parser.add_argument("--corridor-delay", type=int, default=5, help="D of the delayed corridor criterion")
-    parser.add_argument("--corridor-gamma", type=float, default=0.999, help="common discount on the corridor")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch threads")
-    parser.add_argument("--training-evals", type=int, default=5, help="evaluations during training")
+    full = parser.add_argument_group("options of --full")
+    for flags, kind, help_text in (
+        (("-n", "--n-timesteps"), int, "training steps on Pendulum-v1 (GSAC and SAC each)"),
+        (("--seed",), int, "seed of training and evaluation"),
+        (("--eval-episodes",), int, "episodes of the final evaluation"),
+        (("-f", "--log-folder"), str, "rl_zoo3 log folder of the training runs"),
+        (("--corridor-delay",), int, "D of the delayed corridor criterion"),
+        (("--corridor-gamma",), float, "common discount on the corridor"),
+        (("--num-threads",), int, "torch threads"),
+        (("--training-evals",), int, "evaluations during training"),
+    ):
+        default = FULL_DEFAULTS[flags[-1][2:].replace("-", "_")]
+        full.add_argument(*flags, type=kind, help=f"{help_text} (default {default})")
     args = parser.parse_args(list(argv))
-    return run_demo(
-        args.n_timesteps,
-        args.seed,
-        args.eval_episodes,
-        args.output_dir,
-        args.log_folder,
-        args.corridor_delay,
-        args.corridor_gamma,
-        args.num_threads,
-        args.training_evals,
-        command=" ".join(["sb3-delayed demo", *argv]),
-    )
+    command = command_line(argv)
+    given = {name: getattr(args, name) for name in FULL_DEFAULTS if getattr(args, name) is not None}
+    if not args.full:
+        if given:
+            flags = ", ".join("--" + name.replace("_", "-") for name in given)
+            parser.error(f"{flags}: only with --full (the learning runs)")
+        return run_maze_demo(args.maze or "umaze", args.output_dir, command=command)
+    if args.maze is not None:
+        parser.error("--maze: only without --full (the exact maze demo)")
+    options = {**FULL_DEFAULTS, **given}
+    return run_demo(output_dir=args.output_dir, command=command, **options)
