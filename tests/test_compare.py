@@ -586,6 +586,7 @@ def test_a_her_runs_model_loads_without_an_env(tmp_path: Path, monkeypatch):
     from sb3_delayed.compare.sweep import compare
 
     her = "  replay_buffer_class: HerReplayBuffer\n  replay_buffer_kwargs: 'dict(n_sampled_goal=2)'\n"
+    her += "  normalize: True\n"  # as rl-zoo's Fetch entries: VecNormalize statistics in the checkpoint
     conf = _point_maze_conf(tmp_path, learning_starts=301, extra=her)  # HER samples after a whole episode
     compare(["PointMaze_UMaze-v3"], ["sac"], [0], [400], tmp_path / "out", conf_dir=conf, eval_freq=400,
             eval_episodes=1, random_scores=False, progress=False, report=False,
@@ -611,3 +612,18 @@ def test_a_her_runs_model_loads_without_an_env(tmp_path: Path, monkeypatch):
     pointmaze_reach.main([*argv, "--out", str(reach)])  # measured already: read back
     assert (reach / "reach.csv").read_text().splitlines() == rows
     assert "sac,all,1,2," in (reach / "reach_bands.csv").read_text()
+    # and every run on one shared set of goals, through the checkpoint's frozen VecNormalize statistics
+    from sb3_delayed.experiments import goal_success
+
+    checkpoint = next(iter(goal_success.newest_checkpoints(tmp_path / "out")))[3]
+    normalizer = goal_success.frozen_normalizer(checkpoint, "PointMaze_UMaze-v3")
+    assert normalizer is not None and not normalizer.training and normalizer.obs_rms is not None
+    shared = tmp_path / "shared"
+    argv = ["--results", str(tmp_path / "out"), "--env", "PointMaze_UMaze-v3", "--episodes", "2"]
+    goal_success.main([*argv, "--out", str(shared)])
+    rows = (shared / "episodes.csv").read_text().splitlines()
+    assert rows[0] == "arm,seed,steps,episode,success,length,return" and len(rows) == 3
+    assert (shared / "success.png").is_file() and "sac,1," in (shared / "summary.csv").read_text()
+    monkeypatch.setattr(goal_success, "play", not_again)
+    goal_success.main([*argv, "--out", str(shared)])  # measured already: read back
+    assert (shared / "episodes.csv").read_text().splitlines() == rows

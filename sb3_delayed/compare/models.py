@@ -75,6 +75,9 @@ def _her_env(info: dict[str, Any]) -> Any:
         return None
     import gymnasium as gym
 
+    from sb3_delayed.envs.robotics import patch_if_imported
+
+    patch_if_imported()  # gymnasium-robotics' Fetch, Hand and Kitchen on MuJoCo >= 3.12
     env_kwargs = entry.get("env_kwargs") or {}
     try:
         return gym.make(info["env_id"], **env_kwargs)
