@@ -32,13 +32,14 @@ def _key_values(pairs: Sequence[str], flag: str) -> dict[str, Any]:
     return values
 
 
-def _env_pairs(pairs: Sequence[str], flag: str) -> dict[str, str]:
-    """``ENV=SOURCE`` pairs as a dict (env ids are not YAML: ``FetchReach-v1`` stays a string)."""
+def _env_pairs(pairs: Sequence[str], flag: str, form: str = "ENV=SOURCE") -> dict[str, str]:
+    """``KEY=TEXT`` pairs as a dict of strings (env ids and labels are not YAML: ``FetchReach-v1`` stays a
+    string); ``form`` names them in the error."""
     values: dict[str, str] = {}
     for pair in pairs:
         key, equals, value = pair.partition("=")
         if not equals or not key.strip() or not value.strip():
-            raise ArmError(f"{flag} expects ENV=SOURCE, got {pair!r}")
+            raise ArmError(f"{flag} expects {form}, got {pair!r}")
         values[key.strip()] = value.strip()
     return values
 
@@ -152,6 +153,13 @@ def add_report_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", default=None, help="figures and summaries go here (default: the results folder)"
     )
+    parser.add_argument(
+        "--labels",
+        nargs="*",
+        default=[],
+        metavar="ARM=LABEL",
+        help="names of the arms in the figures' legends, e.g. sac_g997='SAC (gamma 0.997)'",
+    )
 
 
 def run_report(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
@@ -171,6 +179,7 @@ def run_report(args: argparse.Namespace, command: str) -> list[dict[str, Any]]:
         out_dir=args.out,
         best_scores=best or None,
         command=command,
+        labels=_env_pairs(args.labels, "--labels", "ARM=LABEL") or None,
     )
     print(summary_markdown(rows, command, args.baseline))
     return rows

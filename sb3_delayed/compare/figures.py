@@ -55,6 +55,11 @@ def _save_figure(fig: Any, path: Path) -> None:
     atomic_save(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight"))
 
 
+def _label(arm: str, labels: dict[str, str] | None) -> str:
+    """The arm's name in the figures: its label where one is given (``--labels``), else its folder name."""
+    return (labels or {}).get(arm, arm)
+
+
 def _normalised_text(norm: dict[str, Normaliser] | None = None) -> str:
     sources = {n.best_source for n in (norm or {}).values()}
     best = {
@@ -74,6 +79,7 @@ def _plot_per_env(
     measure: Callable[[EvalHistory, int], float | None],
     ylabel: str,
     title: str,
+    labels: dict[str, str] | None = None,
 ) -> None:
     """One panel per env of ``envs``: each arm's mean ``measure`` against training steps with its CI."""
     plt = _pyplot()
@@ -84,7 +90,8 @@ def _plot_per_env(
             c = curve(histories[env_id][arm], reps, measure)
             if not len(c["steps"]):
                 continue
-            label = f"{arm} ({_seeds_text(c['n'])}, to {format_steps(int(c['steps'].max()))} steps)"
+            to_steps = format_steps(int(c["steps"].max()))
+            label = f"{_label(arm, labels)} ({_seeds_text(c['n'])}, to {to_steps} steps)"
             ax.plot(c["steps"], c["mean"], label=label, color=colors.get(arm))
             ax.fill_between(c["steps"], c["low"], c["high"], alpha=0.25, color=colors.get(arm))
         ax.set_title(env_id)
@@ -92,7 +99,8 @@ def _plot_per_env(
         ax.xaxis.set_major_formatter(_steps_formatter())
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        # below the panel, where it covers no curve
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
     fig.suptitle(title, fontsize=10)
     _save_figure(fig, path)
     plt.close(fig)
@@ -104,12 +112,13 @@ def plot_curves(
     reps: int,
     colors: dict[str, str] | None = None,
     baseline: str = DEFAULT_BASELINE,
+    labels: dict[str, str] | None = None,
 ) -> None:
     """``curves.png``: per env, each arm's mean evaluation return against training steps with its CI."""
     _plot_per_env(
         histories, sorted(histories), path, reps, colors, baseline, score_at,
         "evaluation return (sum of rewards)",
-        "Mean evaluation return (deterministic episodes), 95% bootstrap CI over seeds",
+        "Mean evaluation return (deterministic episodes), 95% bootstrap CI over seeds", labels,
     )  # fmt: skip
 
 
@@ -119,6 +128,7 @@ def plot_success(
     reps: int,
     colors: dict[str, str] | None = None,
     baseline: str = DEFAULT_BASELINE,
+    labels: dict[str, str] | None = None,
 ) -> bool:
     """``success.png``: per env whose runs report success, each arm's mean success rate of the evaluation
     episodes against training steps with its CI; ``False`` (no figure) where no env reports success."""
@@ -131,7 +141,7 @@ def plot_success(
         _plot_per_env(
             histories, envs, path, reps, colors, baseline, success_at,
             "success rate of the evaluation episodes",
-            "Mean success rate (deterministic episodes), 95% bootstrap CI over seeds",
+            "Mean success rate (deterministic episodes), 95% bootstrap CI over seeds", labels,
         )  # fmt: skip
     return bool(envs)
 
@@ -142,6 +152,7 @@ def plot_aggregate(
     baseline: str = DEFAULT_BASELINE,
     colors: dict[str, str] | None = None,
     norm: dict[str, Normaliser] | None = None,
+    labels: dict[str, str] | None = None,
 ) -> None:
     """``aggregate.png``: IQM, mean, optimality gap and probability of improvement at each budget."""
     plt = _pyplot()
@@ -167,7 +178,7 @@ def plot_aggregate(
         width = 0.8 / max(len(arms), 1)
         for k, arm in enumerate(arms):
             points = [r for r in selected if r["arm"] == arm]
-            label = f"{arm} ({_seeds_text(r['n_seeds'] for r in points)} per env)"
+            label = f"{_label(arm, labels)} ({_seeds_text(r['n_seeds'] for r in points)} per env)"
             for index, r in enumerate(sorted(points, key=lambda r: r["budget"])):
                 x = budgets.index(r["budget"]) + (k - (len(arms) - 1) / 2) * width
                 err = [[r["value"] - r["ci_low"]], [r["ci_high"] - r["value"]]]
@@ -187,8 +198,6 @@ def plot_aggregate(
         ax.set_xlabel("budget (training steps); labels: seeds per env / envs")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
-        if selected:
-            ax.legend(fontsize=8)
     axes[1, 1].axhline(0.5, color="gray", linestyle="--", linewidth=1)
     axes[1, 1].set_ylim(-0.05, 1.1)
     fig.suptitle(
@@ -196,6 +205,12 @@ def plot_aggregate(
         f"normalised score: {_normalised_text(norm)}",
         fontsize=10,
     )
+    # one legend for the four panels, below them (inside a panel it would cover the points' labels)
+    handles, legend_labels = axes[0, 0].get_legend_handles_labels()
+    if handles:
+        fig.tight_layout(rect=(0, 0.06, 1, 1))
+        ncol = min(len(legend_labels), 3)
+        fig.legend(handles, legend_labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
     _save_figure(fig, path)
     plt.close(fig)
 
@@ -212,6 +227,7 @@ def plot_profiles(
     colors: dict[str, str] | None = None,
     baseline: str = DEFAULT_BASELINE,
     norm: dict[str, Normaliser] | None = None,
+    labels: dict[str, str] | None = None,
 ) -> None:
     """``profiles.png``: each arm's fraction of runs above a normalised score ``tau``, with its CI."""
     plt = _pyplot()
@@ -220,7 +236,7 @@ def plot_profiles(
     for arm in arm_order({r["arm"] for r in rows}, baseline):
         points = [r for r in rows if r["arm"] == arm]
         tau = [r["tau"] for r in points]
-        label = f"{arm} ({_seeds_text([points[0]['n_seeds']])} x {points[0]['n_envs']} envs)"
+        label = f"{_label(arm, labels)} ({_seeds_text([points[0]['n_seeds']])} x {points[0]['n_envs']} envs)"
         _line_with_band(ax, tau, points, colors.get(arm), label)
     ax.set_xlabel(r"normalised score $\tau$" + f" ({_normalised_text(norm)})")
     ax.set_ylabel(r"fraction of runs with score $> \tau$")
@@ -244,6 +260,7 @@ def plot_sample_efficiency(
     baseline: str = DEFAULT_BASELINE,
     norm: dict[str, Normaliser] | None = None,
     normalised_at: int | None = None,
+    labels: dict[str, str] | None = None,
 ) -> None:
     """``sample_efficiency.png``: each arm's IQM of normalised scores against training steps, with its CI.
 
@@ -255,7 +272,7 @@ def plot_sample_efficiency(
     for arm in arm_order({r["arm"] for r in rows}, baseline):
         points = sorted((r for r in rows if r["arm"] == arm), key=lambda r: r["steps"])
         steps = [r["steps"] for r in points]
-        label = f"{arm} ({_seeds_text(r['n_seeds'] for r in points)} per env)"
+        label = f"{_label(arm, labels)} ({_seeds_text(r['n_seeds'] for r in points)} per env)"
         _line_with_band(ax, steps, points, colors.get(arm), label)
     ax.set_xlabel("training steps (environment steps)")
     ax.xaxis.set_major_formatter(_steps_formatter())

@@ -339,6 +339,7 @@ def make_report(
     *,
     best_scores: dict[str, float] | None = None,
     command: str | None = None,
+    labels: dict[str, str] | None = None,
 ) -> list[dict]:
     """
     Compute every statistic and write ``curves.png``, ``success.png`` (envs that report success),
@@ -357,6 +358,8 @@ def make_report(
     :param out_dir: where the figures and summaries go (default ``results_dir``)
     :param best_scores: env -> score that normalises to 1, instead of the best seen in these runs
     :param command: the command that produced the report, written at the top of ``summary.md``
+    :param labels: arm -> its name in the figures' legends (e.g. ``{"sac_g997": "SAC (gamma 0.997)"}``);
+        arms without one are named by their folder; the tables keep the folder names
     :return: the summary rows (``SUMMARY_COLUMNS``)
     """
     results_dir = Path(results_dir)
@@ -393,21 +396,21 @@ def make_report(
     rows = per_env_rows(histories, budgets, reps, baseline)
     rows += aggregate_rows(histories, budgets, norms, reps, baseline=baseline)
 
-    plot_curves(histories, out_dir / "curves.png", reps, colors, baseline)
-    plot_success(histories, out_dir / "success.png", reps, colors, baseline)
+    plot_curves(histories, out_dir / "curves.png", reps, colors, baseline, labels)
+    plot_success(histories, out_dir / "success.png", reps, colors, baseline, labels)
     aggregates = [r for r in rows if r["metric"] not in PER_ENV_METRICS]
     if aggregates:
-        plot_aggregate(aggregates, out_dir / "aggregate.png", baseline, colors, last)
+        plot_aggregate(aggregates, out_dir / "aggregate.png", baseline, colors, last, labels)
     at = profile_budget(histories, budgets)
     profiles = profile_rows(histories, at, norms[at], reps) if at is not None else []
     if profiles:
         write_csv(profiles, PROFILE_COLUMNS, out_dir / "profiles.csv")
-        plot_profiles(profiles, out_dir / "profiles.png", colors, baseline, norms[at])
+        plot_profiles(profiles, out_dir / "profiles.png", colors, baseline, norms[at], labels)
     efficiency = sample_efficiency_rows(truncated(histories, budgets[-1]), last, reps)
     if efficiency:
         write_csv(efficiency, SAMPLE_EFFICIENCY_COLUMNS, out_dir / "sample_efficiency.csv")
         plot_sample_efficiency(
-            efficiency, out_dir / "sample_efficiency.png", colors, baseline, last, budgets[-1]
+            efficiency, out_dir / "sample_efficiency.png", colors, baseline, last, budgets[-1], labels
         )
     write_summary(rows, out_dir / "summary.csv")
     write_normalisers(norms, out_dir / "normalisers.csv")
