@@ -150,7 +150,7 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "gsac_toward997_noent": ("gsac", {**TOWARD_997_ARGS, "backup_entropy": False}),
 }
 ALGO_NAMES = {
-    "sac": "SAC",
+    "sac": "SAC (gamma 0.99)",
     "sac_g995": "SAC (gamma 0.995)",
     "sac_g997": "SAC (gamma 0.997)",
     "sac_g997_tl": "SAC (gamma 0.997, time limit ends it)",
@@ -159,7 +159,7 @@ ALGO_NAMES = {
     "gsac_mass": "GSAC (D=1, mass)",
     "gsac_mass_n8": "GSAC (D=1, mass, n=8)",
     "gsac_n16": "GSAC (D=1, n=16)",
-    "gsac_w01": "GSAC (D=1, mass, Phi_0 + 0.1 Phi_1)",
+    "gsac_w01": "GSAC default (Phi_0 + 0.1 Phi_1)",
     "gsac_episode": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start)",
     "gsac_absorbing": "GSAC (Phi_0 + 0.1 Phi_1, absorbing terminal targets)",
     "gsac_toward997": "GSAC (D=3, toward gamma 0.997: a decreasing criterion)",

@@ -22,6 +22,7 @@ from sb3_delayed.compare.bootstrap import bootstrap_mean_ci
 from sb3_delayed.compare.storage import atomic_save, atomic_write_text
 from sb3_delayed.evaluation import PerCellEvaluation, plot_per_cell
 from sb3_delayed.experiments.maze_geometry import MAZES, contested_cells
+from sb3_delayed.plot_layout import groups, wrapped
 
 #: Per (maze, arm), the seeds and their per-cell evaluations
 Runs = dict[tuple[str, str], list[tuple[int, PerCellEvaluation]]]
@@ -367,41 +368,69 @@ def summarize(
 
     for maze_name in MAZES:
         maze_arms = [(algo, runs[(maze_name, algo)]) for algo in arms if (maze_name, algo) in runs]
-        if not maze_arms:
-            continue
-        figure, axes = plt.subplots(
-            3, len(maze_arms), figsize=(3.4 * len(maze_arms) + 1.2, 10.6), squeeze=False
-        )
-        # one colour scale for every arm: 0 .. the largest mean return (above 1 when goals pay every step)
-        largest = max(float(np.nanmax(grid.mean_return)) for _, seeds in maze_arms for _, grid in seeds)
-        return_scale = max(1.0, largest)
-        for column, (algo, seeds) in enumerate(maze_arms):
-            average = PerCellEvaluation.average([grid for _, grid in seeds])
-            name = arm_names[algo]
-            footer = f"{len(seeds)} seed(s), {steps or '?'} steps"
-            image = plot_per_cell(
-                average, ax=axes[0, column], vmax=return_scale, title=f"{name}: mean return\n{footer}"
-            )
-            share = plot_per_cell(
-                average,
-                ax=axes[1, column],
-                quantity="best_share",
-                cmap="RdYlGn",
-                title=f"{name}: share reaching best goal\n{footer}",
-            )
-            if "best" in average.nearer_share:
-                plot_per_cell(
-                    average,
-                    ax=axes[2, column],
-                    quantity="best_nearer_share",
-                    cmap="RdYlGn",
-                    title=f"{name}: share ending nearer\nbest goal (reached or not)",
-                )
-        figure.colorbar(image, ax=axes[0, :].tolist(), shrink=0.8)
-        figure.colorbar(share, ax=axes[1, :].tolist(), shrink=0.8)
-        figure.colorbar(share, ax=axes[2, :].tolist(), shrink=0.8)
-        atomic_save(
-            out_dir / f"{maze_name}{tag}.png", lambda path, f=figure: f.savefig(path, format="png", dpi=130)
-        )
-        plt.close(figure)
+        if maze_arms:
+            figure = _maze_figure(plt, maze_name, maze_arms, arm_names, steps)
+            path = out_dir / f"{maze_name}{tag}.png"
+            atomic_save(path, lambda tmp, f=figure: f.savefig(tmp, format="png", dpi=110))
+            plt.close(figure)
     return summary_rows
+
+
+#: the figure's three rows per group of arms: (quantity of ``plot_per_cell``, row label, colour map)
+_FIGURE_ROWS = (
+    ("mean_return", "mean return\nper start cell", "viridis"),
+    ("best_share", "share of episodes\nreaching the best goal", "RdYlGn"),
+    ("best_nearer_share", "share ending nearer\nthe best goal (reached or not)", "RdYlGn"),
+)
+
+
+def _maze_figure(
+    plt: Any,
+    maze_name: str,
+    maze_arms: list[tuple[str, list[tuple[int, PerCellEvaluation]]]],
+    arm_names: dict[str, str],
+    steps: int | None,
+) -> Any:
+    """One maze's figure: per arm (a column, at most six to a row of arms, more in further rows) its mean
+    return, share reaching the best goal and share ending nearer the best goal per start cell, averaged
+    over its seeds; one colour scale per quantity."""
+    arm_rows = groups(maze_arms)
+    n_columns = max(len(row) for row in arm_rows)
+    quantities = [entry for entry in _FIGURE_ROWS if all(
+        entry[0] != "best_nearer_share" or "best" in grid.nearer_share
+        for _, seeds in maze_arms for _, grid in seeds
+    )]  # fmt: skip
+    figure, axes = plt.subplots(
+        len(quantities) * len(arm_rows),
+        n_columns,
+        figsize=(3.3 * n_columns + 1.6, 2.9 * len(quantities) * len(arm_rows) + 1.0),
+        squeeze=False,
+        layout="constrained",
+    )
+    # one colour scale for every arm: 0 .. the largest mean return (above 1 when goals pay every step)
+    largest = max(float(np.nanmax(grid.mean_return)) for _, seeds in maze_arms for _, grid in seeds)
+    scales = {"mean_return": max(1.0, largest)}
+    images: dict[str, Any] = {}
+    for group, arm_row in enumerate(arm_rows):
+        for column in range(n_columns):
+            for offset, (quantity, label, cmap) in enumerate(quantities):
+                ax = axes[group * len(quantities) + offset, column]
+                if column >= len(arm_row):
+                    ax.set_axis_off()
+                    continue
+                algo, seeds = arm_row[column]
+                average = PerCellEvaluation.average([grid for _, grid in seeds])
+                title = wrapped(f"{arm_names[algo]} ({len(seeds)} seeds)", 34) if offset == 0 else None
+                images[quantity] = plot_per_cell(
+                    average, ax=ax, quantity=quantity, cmap=cmap, vmax=scales.get(quantity, 1.0), title=title
+                )
+                if column == 0:
+                    ax.set_ylabel(label, fontsize=9)
+    for row in range(axes.shape[0]):  # a colour bar beside each row
+        figure.colorbar(images[quantities[row % len(quantities)][0]], ax=axes[row, :].tolist(), shrink=0.8)
+    figure.suptitle(
+        f"{maze_name}: per start cell, the mean over seeds of deterministic evaluation episodes "
+        f"after {steps or '?'} training steps (goals outlined: green best, blue deceptive)",
+        fontsize=10,
+    )
+    return figure
