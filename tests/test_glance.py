@@ -56,8 +56,19 @@ def test_at_a_glance_reads_both_sources_and_writes_csv_markdown_and_a_readable_f
         '- task: "U-maze: best-goal share"\n  per_cell: per_cell.csv\n  maze: UMaze\n  score: best_share\n'
         "  gsac: gsac_w01\n  baselines: {sac: SAC (gamma 0.99)}\n"
     )
+    episodes = "arm,seed,steps,episode,success\n" + "".join(
+        f"{arm},{seed},100,{k},{float(k < wins)}\n"
+        for arm, seed, wins in (("gsac", 0, 2), ("gsac", 1, 3), ("sac", 0, 1))
+        for k in range(4)
+    )
+    (tmp_path / "episodes.csv").write_text(episodes)
+    with open(tasks, "a") as handle:
+        handle.write('- {task: shared goals, episodes: episodes.csv, gsac: gsac, baselines: {sac: SAC}}\n')
     rows = at_a_glance(tasks, "the command", reps=100)
-    pendulum, maze = rows
+    pendulum, maze, shared = rows
+    assert shared.gsac_scores == [0.5, 0.75] and shared.baseline_scores == [0.25]
+    assert shared.probability == 1.0
+    assert shared.score == "success, mean over 4 shared episodes"
     assert pendulum.gsac_scores == [10.0, 30.0] and pendulum.baseline_scores == [20.0, 20.0, 5.0]
     # 10 vs (20, 20, 5): 1 win; 30 vs all: 3 wins -> 4 / 6
     assert pendulum.probability == pytest.approx(4 / 6) and pendulum.ci_low <= 4 / 6 <= pendulum.ci_high

@@ -29,11 +29,8 @@
   budget: 50000
   gsac: gsac
   baselines: {sac: SAC (gamma 0.99)}
-- task: "PointMaze_Medium, HER, success rate (100k)"
-  results: results/pointmaze_medium
-  env: PointMaze_Medium-v3
-  budget: 100000
-  score: success
+- task: "PointMaze_Medium, HER: success on 100 shared goals (100k)"
+  episodes: results/pointmaze_medium/reach/reach.csv
   gsac: gsac
   baselines: {sac: SAC (gamma 0.99), sac_matched: "SAC, longer gamma (mazes 0.997, PointMaze 0.9947, MuJoCo 0.995)"}
 - task: "Hopper-v5 (100k)"

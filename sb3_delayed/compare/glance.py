@@ -7,7 +7,10 @@ reads its per-run scores from one of two sources:
 - a ``compare`` folder (``results:``, ``env:``, ``budget:``): each run's mean evaluation return at the
   budget, or its success rate there (``score: success``);
 - a maze study's ``per_cell.csv`` (``per_cell:``, ``maze:``): each run's mean over start cells of a
-  column (``score:``, default ``mean_return``).
+  column (``score:``, default ``mean_return``);
+- a table of shared episodes (``episodes:``, e.g. ``pointmaze_reach``'s ``reach.csv`` or
+  ``goal_success``'s ``episodes.csv``, one row per run and episode): each run's mean of a column
+  (``score:``, default ``success``) over its episodes.
 
 For every baseline of a task the row gives ``P(GSAC > baseline)``: the chance that a GSAC run picked at
 random scores above a baseline run picked at random (ties count half), over every pair of their seeds,
@@ -45,6 +48,7 @@ from sb3_delayed.compare.storage import atomic_save, atomic_write_text
 OUTPUT_STEM = "gsac_vs_sac"
 _COMPARE_KEYS = {"task", "results", "env", "budget", "gsac", "baselines", "score"}
 _PER_CELL_KEYS = {"task", "per_cell", "maze", "gsac", "baselines", "score"}
+_EPISODES_KEYS = {"task", "episodes", "gsac", "baselines", "score"}
 
 
 @dataclass
@@ -111,6 +115,30 @@ def _per_cell_scores(base: Path, task: dict[str, Any], arm: str) -> tuple[list[f
     return scores, f"{column.replace('_', ' ')}, mean over start cells"
 
 
+def _episode_scores(base: Path, task: dict[str, Any], arm: str) -> tuple[list[float], str]:
+    path, column = base / str(task["episodes"]), task.get("score", "success")
+    per_seed: dict[int, list[float]] = {}
+    with open(path, newline="") as handle:
+        for row in csv.DictReader(line for line in handle if not line.startswith("#")):
+            if row["arm"] == arm:
+                if column not in row:
+                    raise ArmError(f"task {task['task']!r}: {path.name} has no column {column!r}")
+                per_seed.setdefault(int(row["seed"]), []).append(float(row[column]))
+    scores = [float(np.mean(values)) for _, values in sorted(per_seed.items())]
+    episodes = {len(values) for values in per_seed.values()}
+    count = f"{episodes.pop()} shared episodes" if len(episodes) == 1 else "shared episodes"
+    return scores, f"{column.replace('_', ' ')}, mean over {count}"
+
+
+def _source(task: dict[str, Any]) -> tuple[set[str], Any]:
+    """The keys a task may hold and the function reading its per-run scores."""
+    if "per_cell" in task:
+        return _PER_CELL_KEYS, _per_cell_scores
+    if "episodes" in task:
+        return _EPISODES_KEYS, _episode_scores
+    return _COMPARE_KEYS, _compare_scores
+
+
 def read_tasks(path: str | Path) -> list[dict[str, Any]]:
     """The tasks of a task file, checked (``ArmError`` names what is missing or unknown)."""
     try:
@@ -122,7 +150,7 @@ def read_tasks(path: str | Path) -> list[dict[str, Any]]:
     for index, task in enumerate(tasks):
         if not isinstance(task, dict) or "task" not in task:
             raise ArmError(f"{path}: task {index} is not a mapping with a 'task' label")
-        keys = _PER_CELL_KEYS if "per_cell" in task else _COMPARE_KEYS
+        keys = _source(task)[0]
         required = keys - {"score"}
         if missing := sorted(required - set(task)):
             raise ArmError(f"{path}: task {task['task']!r} lacks {missing}")
@@ -139,7 +167,7 @@ def glance_rows(task_file: str | Path, reps: int = 2000) -> list[GlanceRow]:
     """Every (task, baseline) row of the task file (paths in it are relative to the current folder)."""
     rows = []
     for task in read_tasks(task_file):
-        scores_of = _per_cell_scores if "per_cell" in task else _compare_scores
+        scores_of = _source(task)[1]
         gsac, what = scores_of(Path("."), task, str(task["gsac"]))
         for arm, label in task["baselines"].items():
             baseline, _ = scores_of(Path("."), task, str(arm))
