@@ -2,7 +2,9 @@
 budget, for the arms named in ``arm_names`` (arm -> label, in the tables' order).
 
 ``summarize`` writes ``per_cell<tag>.csv`` (one row per run and cell, with the mean arrival step of its
-episodes that reached a goal), ``summary<tag>.csv`` and ``summary<tag>.md`` (per maze and arm, then per arm
+episodes that reached a goal), ``arrival_ratio<tag>.csv`` (per run, the mean over start cells of the arrival
+step divided by the scripted controller's time to the goal reached, ``geometry.csv``), ``summary<tag>.csv``
+and ``summary<tag>.md`` (per maze and arm, then per arm
 over both mazes, with 95% bootstrap CIs over runs, the tests against the reference arms and the contested
 cells seed by seed) and one figure per maze
 (``<maze><tag>.png``). The contested cells are those where the scripted arrival times of ``geometry.csv``
@@ -272,6 +274,60 @@ def summary_markdown(
     return "".join(lines)
 
 
+def arrival_ratio_rows(per_cell_text: str, geometry_path: Path) -> list[dict[str, Any]]:
+    """Per run (maze, arm, seed) of a ``per_cell.csv`` text: the mean over its start cells with an arrival
+    of the mean arrival step divided by the scripted controller's steps (``geometry.csv``) to the goal most
+    of the cell's episodes reached: 1 is as fast as the script, 1.25 a quarter slower; none without
+    ``geometry.csv``."""
+    if not geometry_path.is_file():
+        return []
+    geometry_lines = [line for line in geometry_path.read_text().splitlines() if not line.startswith("#")]
+    scripted = {
+        (row["maze"], int(row["row"]), int(row["col"])): (
+            float(row["steps_to_best"]),
+            float(row["steps_to_deceptive"]),
+        )
+        for row in csv.DictReader(geometry_lines)
+    }
+    ratios: dict[tuple[str, str, str], list[float]] = {}
+    for row in csv.DictReader(line for line in per_cell_text.splitlines() if not line.startswith("#")):
+        key = (row["maze"], int(row["row"]), int(row["col"]))
+        if not row.get("arrival_step") or key not in scripted:
+            continue
+        to_best, to_deceptive = scripted[key]
+        reference = to_best if float(row["best_share"]) >= float(row["deceptive_share"]) else to_deceptive
+        ratios.setdefault((row["maze"], row["algo"], row["seed"]), []).append(
+            float(row["arrival_step"]) / reference
+        )
+    return [
+        {
+            "maze": maze,
+            "algo": algo,
+            "seed": seed,
+            "cells": len(values),
+            "arrival_ratio": round(float(np.mean(values)), 4),
+        }
+        for (maze, algo, seed), values in ratios.items()
+    ]
+
+
+def arrival_ratio_markdown(rows: list[dict[str, Any]], arm_names: dict[str, str]) -> str:
+    """Per arm over its runs of both mazes: the mean arrival ratio with its 95% bootstrap CI over runs."""
+    if not rows:
+        return ""
+    lines = [
+        "\nArrival against the scripted controller (per run, the mean over its start cells of the arrival "
+        "step over the script's steps to the goal reached; `arrival_ratio.csv`):\n\n",
+        "| arm | runs | arrival ratio |\n|---|---|---|\n",
+    ]
+    for algo in arm_names:
+        values = [row["arrival_ratio"] for row in rows if row["algo"] == algo]
+        if values:
+            mean, low, high = bootstrap_mean_ci(np.array(values))
+            lines.append(f"| {arm_names[algo]} | {len(values)} | {mean:.2f} [{low:.2f}, {high:.2f}] |\n")
+    return "".join(lines)
+
+
 def summarize(
     out_dir: Path,
     runs: Runs,
@@ -343,6 +399,14 @@ def summarize(
             }
         )
     atomic_write_text(out_dir / f"per_cell{tag}.csv", per_cell.getvalue())
+    ratios = arrival_ratio_rows(per_cell.getvalue(), out_dir / "geometry.csv")
+    if ratios:
+        ratio_text = io.StringIO()
+        ratio_text.write(f"# {command}\n")
+        ratio_writer = csv.DictWriter(ratio_text, fieldnames=list(ratios[0]), lineterminator="\n")
+        ratio_writer.writeheader()
+        ratio_writer.writerows(ratios)
+        atomic_write_text(out_dir / f"arrival_ratio{tag}.csv", ratio_text.getvalue())
     if summary_rows:
         summary = io.StringIO()
         summary.write(f"# {command}\n")
@@ -362,7 +426,8 @@ def summarize(
                     comparison_markdown(comparison_rows(runs, contested, arms, arm), arm_names)
                     for arm in reference_arms
                 )
-                + contested_cell_markdown(runs, contested, arm_names),
+                + contested_cell_markdown(runs, contested, arm_names)
+                + arrival_ratio_markdown(ratios, arm_names),
             ),
         )
 
