@@ -248,7 +248,7 @@ def plot(summary: list[dict[str, Any]], out_dir: Path) -> list[Path]:
         columns = min(3, len(runs))
         n_rows = -(-len(runs) // columns)
         figure, axes = plt.subplots(
-            n_rows, columns, figsize=(4.6 * columns, 3.6 * n_rows), squeeze=False, sharey=True
+            n_rows, columns, figsize=(max(4.6 * columns, 8.0), 3.6 * n_rows + 0.8), squeeze=False, sharey=True
         )
         for axis, (arm, seed) in zip(axes.flat, runs, strict=False):
             key = (maze, arm, seed, 0)
@@ -273,11 +273,15 @@ def plot(summary: list[dict[str, Any]], out_dir: Path) -> list[Path]:
         for axis in list(axes.flat)[len(runs) :]:
             axis.set_visible(False)
         handles, labels = axes.flat[0].get_legend_handles_labels()
-        figure.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
-        figure.suptitle(f"{maze}: the critic's value next to a goal that ends the episode, and its worth")
-        figure.tight_layout(rect=(0, 0.06, 1, 0.95))
+        figure.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
+        figure.suptitle(
+            f"{maze}: the critic's value next to a goal that ends the episode,\n"
+            "against what the policy's rewards and entropy bonus are worth there (Monte Carlo)",
+            fontsize=10,
+        )
+        figure.tight_layout(rect=(0, 0.1, 1, 0.92))
         path = out_dir / f"{maze}.png"
-        figure.savefig(path, dpi=110)
+        figure.savefig(path, dpi=110, bbox_inches="tight")
         plt.close(figure)
         paths.append(path)
     return paths
