@@ -63,6 +63,8 @@ ALGORITHMS: dict[str, dict | None] = {
     "SAC fused FTZ": None,
     "SAC fused FTZ bf16": None,
     "SBX SAC": None,
+    "GSAC default": dict(),  # GSAC("MlpPolicy", env): what a user who swaps SAC for GSAC gets
+    "GSAC default shared": dict(critic_layout="shared"),
     "GSAC d0": dict(delay=0),
     "GSAC d1 separate": dict(delay=1, delay_weights=PHI_1, critic_layout="separate"),
     "GSAC d1 shared": dict(delay=1, delay_weights=PHI_1, critic_layout="shared"),
@@ -76,7 +78,10 @@ ALGORITHMS: dict[str, dict | None] = {
         delay=1, delay_weights=PHI_1, critic_layout="shared", matmul_precision="bf16"
     ),
 }
-TARGETS = {"GSAC d0": 1.5, "GSAC d1 shared": 1.3, "GSAC d1 separate": 1.0}
+TARGETS = {"GSAC d0": 1.5, "GSAC d1 shared": 1.3, "GSAC d1 separate": 1.0, "GSAC default": 1.0}
+#: the quick run a user can make in about two minutes (``--quick``): Pendulum, no memory processes
+QUICK = dict(envs=["Pendulum-v1"], rounds=3, steps=200, learning_starts=300, buffer_size=100_000)
+QUICK_ALGORITHMS = ["SAC", "GSAC default", "GSAC default shared", "GSAC d1 separate", "GSAC d0", "SBX SAC"]
 TARGETS.update({f"{name} bf16": target for name, target in TARGETS.items()})
 
 
@@ -216,7 +221,23 @@ def main() -> None:
     parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory processes")
     parser.add_argument("--memory-child", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--plot-only", action="store_true", help="redraw throughput.png from summary.csv")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="about two minutes: Pendulum-v1, 3 rounds of 200 steps, GSAC's default and layouts, delay 0, "
+        "SAC (and SBX where installed), no memory processes, into logs/throughput unless --out is given",
+    )
+    parser.add_argument(
+        "--guard", action="store_true", help="exit with status 1 when GSAC's default is slower than SB3 SAC"
+    )
     args = parser.parse_args()
+    if args.quick:
+        for key, value in QUICK.items():
+            setattr(args, key, value)
+        args.algorithms = args.algorithms or QUICK_ALGORITHMS
+        args.no_memory = True
+        if args.out == parser.get_default("out"):
+            args.out = "logs/throughput"
     if args.plot_only:
         with open(os.path.join(args.out, "summary.csv"), newline="") as file:
             plot_summary(list(csv.DictReader(file)), os.path.join(args.out, "throughput.png"))
@@ -323,6 +344,12 @@ def main() -> None:
 
     plot_summary(summary, os.path.join(args.out, "throughput.png"))
     print(f"wrote {args.out}; wall time {time.perf_counter() - start:.0f} s")
+    slower = [row for row in summary if row["algorithm"] == "GSAC default" and row["ratio_wall"] < 1.0]
+    for row in slower:  # the guard: a change that makes the default slower than SAC shows here
+        ratio = f"{row['ratio_wall']:.2f}x"
+        print(f"GUARD: GSAC's default makes {ratio} SB3 SAC's env-steps/s on {row['env']} (< 1.0)")
+    if slower and args.guard:
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -32,3 +32,16 @@ def test_throughput_arms_and_plot_only(tmp_path: Path):
     (tmp_path / "throughput.png").unlink()
     run("--plot-only", "--out", str(tmp_path))
     assert (tmp_path / "throughput.png").stat().st_size > 0
+
+
+def test_the_default_arm_and_its_guard(tmp_path: Path):
+    # whatever the speeds, the guard line and the exit status follow the ratio the summary holds
+    command = [sys.executable, str(SCRIPT), "--envs", "Pendulum-v1", "--rounds", "1", "--steps", "10",
+               "--learning-starts", "64", "--no-memory", "--cpu", "-1", "--out", str(tmp_path), "--guard",
+               "--algorithms", "SAC", "GSAC default"]  # fmt: skip
+    done = subprocess.run(command, capture_output=True, text=True)
+    with open(tmp_path / "summary.csv", newline="") as file:
+        default = {row["algorithm"]: row for row in csv.DictReader(file)}["GSAC default"]
+    slower = float(default["ratio_wall"]) < 1.0
+    assert ("GUARD: GSAC's default makes" in done.stdout) is slower
+    assert done.returncode == (1 if slower else 0), done.stderr
