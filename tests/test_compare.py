@@ -591,8 +591,16 @@ def test_a_her_runs_model_loads_without_an_env(tmp_path: Path, monkeypatch):
     compare(["PointMaze_UMaze-v3"], ["sac"], [0], [400], tmp_path / "out", conf_dir=conf, eval_freq=400,
             eval_episodes=1, random_scores=False, progress=False, report=False,
             gym_packages=["gymnasium_robotics"], checkpoint_freq=400)  # fmt: skip
+    fresh = tmp_path / "fresh"  # a user's new folder: nothing of the comparison's working directory
+    fresh.mkdir()
+    monkeypatch.chdir(fresh)
     model = load_run_model(tmp_path / "out", "PointMaze_UMaze-v3", "sac", 0)
     assert model.num_timesteps == 400 and isinstance(model.replay_buffer, HerReplayBuffer)
+    # rl-zoo's enjoy replays the final model, with its VecNormalize statistics, from the run's zoo folder
+    zoo = tmp_path / "out" / "models" / "PointMaze_UMaze-v3" / "sac" / "seed_0" / "zoo"
+    assert (zoo / "sac" / "PointMaze_UMaze-v3_1" / "PointMaze_UMaze-v3" / "vecnormalize.pkl").is_file()
+    enjoy = ["enjoy", "--algo", "sac", "--env", "PointMaze_UMaze-v3", "-f", str(zoo), "--exp-id", "1"]
+    assert cli.main([*enjoy, "-n", "20", "--no-render", "--gym-packages", "gymnasium_robotics"]) in (0, None)
     action, _ = model.predict(model.observation_space.sample(), deterministic=True)
     assert model.action_space.contains(action)
     # the PointMaze measurement reads the same model on shared starts and goals

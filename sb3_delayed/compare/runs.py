@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import io
 import json
 import os
 import shutil
@@ -121,9 +122,11 @@ def build_experiment(job: Job, seed: int, trained_agent: str):
     config = run_dir(job.results_dir, job.env_id, job.arm, job.seed) / "hyperparams.yml"
     config.parent.mkdir(parents=True, exist_ok=True)
     config.write_text(entry_yaml(job.env_id, job.entry))
+    # (args.yml: what rl-zoo's enjoy reads back, the env's keyword arguments included)
     zoo_args = argparse.Namespace(
-        algo=job.algo, env=job.env_id, seed=seed, n_timesteps=job.n_timesteps, benchmark=job.name
-    )
+        algo=job.algo, env=job.env_id, seed=seed, n_timesteps=job.n_timesteps, benchmark=job.name,
+        env_kwargs=job.entry.get("env_kwargs"),
+    )  # fmt: skip
     return DelayedExperimentManager(
         zoo_args,
         job.algo,
@@ -530,6 +533,10 @@ def _run_claimed_job(job: Job) -> dict[str, Any]:
             reset_num_timesteps=False,
             log_interval=None,
         )
+    # the final model where rl-zoo's enjoy looks for it (``<models>/<env>/<arm>/seed_<s>/zoo``, exp-id 1),
+    # with its VecNormalize statistics: ``sb3-delayed enjoy -f <that folder> --algo A --env E --exp-id 1``
+    with contextlib.redirect_stdout(io.StringIO()):
+        experiment.save_trained_model(model)
     model.get_env().close()
     eval_callback.eval_env.close()
 
