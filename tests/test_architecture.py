@@ -27,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 
 LAYERS: dict[str, int] = {
     "discount": 0,
+    "plot_layout": 0,  # figures readable alone: checks and helpers on matplotlib only
     "tabular": 1,
     "gsac": 1,
     "envs": 2,

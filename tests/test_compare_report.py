@@ -228,10 +228,13 @@ def test_every_figure_is_readable_on_its_own(results, tmp_path: Path, monkeypatc
         for ax in fig.axes:
             assert ax.get_xlabel() and ax.get_ylabel(), name
             assert title or ax.get_title(), name
-            legend = [text.get_text() for text in ax.get_legend().get_texts()]
+            # a panel's own legend, or the one legend of the figure (the aggregates' four panels share one)
+            own = ax.get_legend()
+            legend = [text.get_text() for text in (own or fig.legends[0]).get_texts()]
             assert legend and all("seed" in text for text in legend), (name, legend)
             # every arm named (the baseline has no probability of improvement over itself)
-            expected = set(ARMS) - ({"ref"} if ax.get_ylabel().startswith("P(") else set())
+            per_panel = own is not None and ax.get_ylabel().startswith("P(")
+            expected = set(ARMS) - ({"ref"} if per_panel else set())
             assert {text.split(" ")[0] for text in legend} == expected, (name, legend)
     assert any("steps" in ax.get_xlabel() for ax in saved["sample_efficiency.png"].axes)
     assert "(3 seeds x 2 envs)" in " ".join(
