@@ -53,7 +53,7 @@ nitpick_ignore_regex = [
      r"BaseAlgorithm|ReplayBuffer|ReplayBufferSamples|VecEnv|VecNormalize|BaseModel|ContinuousCritic|"
      r"BaseFeaturesExtractor|SACPolicy|SAC|NStepReplayBuffer|ExperimentManager|TrialState|Trial|"
      r"EzPickle|Maze|PointEnv|Env|Space|ActType|ObsType|Self[A-Za-z]*)"),
-    (r"py:class", r"(collections\.abc|typing|pathlib|argparse|os)\..*"),
+    (r"py:class", r"(collections\.abc|typing|pathlib|argparse|os|enum|types)\..*"),
     # dataclass fields typed dict[str, Any] / tuple[str, ...]: Sphinx splits their type at the comma
     (r"py:class", r"(dict|tuple)\[str"),
     (r"py:class", r"(Path|PathLike|Sequence|Mapping|Callable|Iterable|Iterator|Any)"),

@@ -10,7 +10,7 @@ iteration on the maze's tabular MDP, nothing sampled), the policy that is optima
   ``delay=1``, ``gamma=0.99`` and :func:`~sb3_delayed.gsac.default_delay_weights`), the stationary
   policy that is greedy for its own ``Q_0 + 0.1 Q_1``, as GSAC's actor is;
 - for reference, a geometric discount with the same mean look-ahead as GSAC's criterion
-  (:meth:`~sb3_delayed.discount.DelayedDiscount.matched_gamma`, 0.9947): a longer horizon alone.
+  (:meth:`~sb3_delayed.DelayedDiscount.matched_gamma`, 0.9947): a longer horizon alone.
 
 It counts the start cells whose policy ends in each goal, and draws ``goals_<maze>.png`` (the policies
 on the maze, the weight of a reward t steps ahead under each criterion, and the counts), with
