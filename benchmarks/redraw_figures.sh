@@ -41,6 +41,8 @@ report results/mujoco_default --arms sac gsac_d1 gsac_d1_w01 --budgets 50000 --o
     --labels "$SAC" "$PHI1" "$DEFAULT"
 report results/pointmaze_medium --gym-packages gymnasium_robotics --labels "$SAC" "gsac=GSAC default" \
     "sac_matched=SAC (gamma 0.9947, GSAC's mean horizon)"
+report results/fetch_reach --gym-packages gymnasium_robotics --labels "sac=SAC (rl-zoo entry, gamma 0.95)" \
+    "gsac=GSAC default (same entry)" "tqc=TQC (rl-zoo entry)"
 
 $P benchmarks/mazes.py --out results/mazes --steps 30000 --summary-only
 $P benchmarks/mazes.py --goal-payment every_step --out results/mazes_every_step --steps 30000 --summary-only
