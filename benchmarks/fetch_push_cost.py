@@ -17,8 +17,6 @@ two local workers and with ``--ray-workers`` workers of the same speed) and ``CO
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import os
 import sys
 from pathlib import Path
@@ -28,7 +26,7 @@ if __package__ in (None, ""):  # run as a script: import the repository's benchm
     sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _here]
     sys.path.insert(0, str(_here.parent))
 
-from benchmarks._common import EvalHistory, atomic_write_text, run_dir  # noqa: E402
+from benchmarks._common import EvalHistory, run_dir, write_commented_csv  # noqa: E402
 
 ENV_ID = "FetchPush-v4"
 SOURCE_ID = "FetchPush-v1"
@@ -70,14 +68,9 @@ def main(argv: list[str] | None = None) -> None:
                  all_arms_2_workers_hours=round(one_run_h * runs / 2, 1),
                  all_arms_ray_hours=round(one_run_h * -(-runs // args.ray_workers), 1))
         )  # fmt: skip
-    text = io.StringIO()
-    command = " ".join(argv if argv is not None else sys.argv[1:])
-    text.write(f"# python benchmarks/fetch_push_cost.py {command}\n")
-    writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(args.out / "cost.csv", text.getvalue())
-    print(text.getvalue(), end="")
+    command = "python benchmarks/fetch_push_cost.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    write_commented_csv(args.out / "cost.csv", rows, rows[0], command)
+    print((args.out / "cost.csv").read_text(), end="")
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from sb3_delayed.compare.bootstrap import bootstrap_mean_ci
-from sb3_delayed.compare.storage import atomic_save, atomic_write_text
+from sb3_delayed.compare.storage import atomic_save, atomic_write_text, write_commented_csv
 from sb3_delayed.evaluation import PerCellEvaluation, plot_per_cell
 from sb3_delayed.experiments.maze_geometry import MAZES, contested_cells
 from sb3_delayed.plot_layout import groups, wrapped
@@ -401,19 +401,9 @@ def summarize(
     atomic_write_text(out_dir / f"per_cell{tag}.csv", per_cell.getvalue())
     ratios = arrival_ratio_rows(per_cell.getvalue(), out_dir / "geometry.csv")
     if ratios:
-        ratio_text = io.StringIO()
-        ratio_text.write(f"# {command}\n")
-        ratio_writer = csv.DictWriter(ratio_text, fieldnames=list(ratios[0]), lineterminator="\n")
-        ratio_writer.writeheader()
-        ratio_writer.writerows(ratios)
-        atomic_write_text(out_dir / f"arrival_ratio{tag}.csv", ratio_text.getvalue())
+        write_commented_csv(out_dir / f"arrival_ratio{tag}.csv", ratios, ratios[0], command)
     if summary_rows:
-        summary = io.StringIO()
-        summary.write(f"# {command}\n")
-        writer = csv.DictWriter(summary, fieldnames=list(summary_rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(summary_rows)
-        atomic_write_text(out_dir / f"summary{tag}.csv", summary.getvalue())
+        write_commented_csv(out_dir / f"summary{tag}.csv", summary_rows, summary_rows[0], command)
         atomic_write_text(
             out_dir / f"summary{tag}.md",
             summary_markdown(
