@@ -75,8 +75,14 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return summary
 
 
-def plot(summary: list[dict[str, Any]], per_seed: dict[str, list[float]], title: str, path: Path) -> None:
-    """Each arm's mean success (bar, 95% CI) with its seeds as dots."""
+def plot(
+    summary: list[dict[str, Any]],
+    per_seed: dict[str, list[float]],
+    title: str,
+    path: Path,
+    labels: dict[str, str] | None = None,
+) -> None:
+    """Each arm's mean success (bar, 95% CI) with its seeds as dots; arms named by ``labels`` where given."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -89,7 +95,9 @@ def plot(summary: list[dict[str, Any]], per_seed: dict[str, list[float]], title:
         ax.bar(k, row["success"], yerr=err, capsize=5, color=colors.get(row["arm"]), alpha=0.6)
         seeds = per_seed[row["arm"]]
         ax.plot(k + np.linspace(-0.15, 0.15, len(seeds)), seeds, "o", color="black", markersize=4)
-    ax.set_xticks(range(len(summary)), [f"{row['arm']}\n({row['seeds']} seeds)" for row in summary])
+    names = [(labels or {}).get(row["arm"], row["arm"]) for row in summary]
+    ticks = [f"{name}\n({row['seeds']} seeds)" for name, row in zip(names, summary, strict=True)]
+    ax.set_xticks(range(len(summary)), ticks)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate on the shared goals")
     ax.set_title(title, fontsize=10)
@@ -125,6 +133,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=100, help="shared episodes: reset seeds 0 .. N-1")
     parser.add_argument("--gym-packages", nargs="*", default=["gymnasium_robotics"])
     parser.add_argument("--out", type=Path, help="output folder (default: <results>/goal_success)")
+    parser.add_argument(
+        "--labels", nargs="*", default=[], metavar="ARM=LABEL", help="the arms' names in the figure"
+    )
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be at least 1")
@@ -155,7 +166,8 @@ def main(argv: list[str] | None = None) -> None:
     per_seed = {row["arm"]: [float(v) for v in row["per_seed"].split()] for row in summary}
     steps_text = ", ".join(sorted({str(row["steps"]) for row in rows}, key=int))
     title = f"{args.env}: final models ({steps_text} steps), the same {args.episodes} goals, 95% CI"
-    plot(summary, per_seed, title, out / "success.png")
+    labels = dict(pair.split("=", 1) for pair in args.labels)
+    plot(summary, per_seed, title, out / "success.png", labels)
     command = " ".join(argv if argv is not None else sys.argv[1:])
     (out / "COMMAND.txt").write_text(f"python -m sb3_delayed.experiments.goal_success {command}\n")
     for row in summary:
