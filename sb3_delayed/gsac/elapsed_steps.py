@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.utils import is_vectorized_observation
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from sb3_delayed.gsac.options import TRUNCATED_ELAPSED_STEPS, UnsupportedSpaceError, check_choice
@@ -64,6 +65,35 @@ def add_elapsed_steps(observation: Any, steps: np.ndarray, step_scale: float) ->
     observation = np.asarray(observation)
     dtype = np.result_type(observation.dtype, np.float32)
     return np.concatenate([observation.astype(dtype), (steps * step_scale).astype(dtype)], axis=-1)
+
+
+def time_indexed_batch(
+    observation: Any,
+    space: spaces.Space,
+    state: Any,
+    episode_start: np.ndarray | None,
+    step_scale: float,
+) -> tuple[Any, np.ndarray, bool]:
+    """What ``GSAC.predict`` feeds the policy for an observation of the user's ``space`` (one or a batch):
+    the batch with the elapsed steps, those steps, and whether ``observation`` was a batch.
+
+    ``state`` holds each env's elapsed step (None: 0, an episode's first observation); ``episode_start``
+    True resets an env's count to 0."""
+    vectorized = is_vectorized_observation(observation, space)
+    batch = observation
+    if not vectorized:
+        batch = (
+            {key: np.asarray(value)[None] for key, value in observation.items()}
+            if isinstance(observation, dict)
+            else np.asarray(observation)[None]
+        )
+    n_envs = len(next(iter(batch.values()))) if isinstance(batch, dict) else len(batch)
+    steps = np.zeros(n_envs, dtype=np.int64)
+    if state is not None:
+        steps = np.array(state, dtype=np.int64).reshape(n_envs)
+    if episode_start is not None:
+        steps[np.asarray(episode_start, dtype=bool).reshape(n_envs)] = 0
+    return add_elapsed_steps(batch, steps, step_scale), steps, vectorized
 
 
 def elapsed_steps(observations: th.Tensor | dict[str, th.Tensor], step_scale: float) -> th.Tensor:

@@ -16,7 +16,7 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import is_vectorized_observation, polyak_update
+from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
 from sb3_delayed.discount import DelayedDiscount
@@ -24,10 +24,10 @@ from sb3_delayed.gsac.buffers import DelayedNStepReplayBuffer, level_replay_buff
 from sb3_delayed.gsac.critics import CRITIC_LAYOUTS, VectorizedCritic
 from sb3_delayed.gsac.elapsed_steps import (
     ElapsedStepVecEnv,
-    add_elapsed_steps,
     check_time_indexed_space,
     elapsed_steps,
     is_time_indexed,
+    time_indexed_batch,
     time_indexed_space,
 )
 from sb3_delayed.gsac.options import (
@@ -46,6 +46,7 @@ from sb3_delayed.gsac.options import (
     check_level_gammas,
     level_scales,
 )
+from sb3_delayed.gsac.pay_once import pay_once_message, terminal_rewards
 from sb3_delayed.gsac.policies import CnnPolicy, GSACPolicy, MlpPolicy, MultiInputPolicy
 from sb3_delayed.gsac.precision import check_matmul_precision, denormals_flushed, matmul_precision
 from sb3_delayed.gsac.update_ops import ForeachPolyak, TensorReplaySampler, check_finite, squashed_gaussian
@@ -519,42 +520,14 @@ class GSAC(SAC):
     def _warn_if_paid_once(self) -> None:
         """Warn once when a transition stored since the last call ended its episode by termination with a
         non-zero reward while the stationary criterion rises (SPEC section 8: it postpones such rewards)."""
-        start, buffer = getattr(self, "_unchecked_from", None), self.replay_buffer
-        if start is None or not all(
-            hasattr(buffer, name) for name in ("pos", "rewards", "dones", "timeouts")
-        ):
+        found = terminal_rewards(self.replay_buffer, getattr(self, "_unchecked_from", None))
+        if found is None:
             return
-        end = buffer.pos
-        rows = np.r_[start:end] if end >= start else np.r_[start : buffer.buffer_size, 0:end]
-        terminal = buffer.dones[rows] * (1.0 - buffer.timeouts[rows])  # (rows, n_envs)
-        rewards = buffer.rewards[rows][(terminal != 0.0) & (buffer.rewards[rows] != 0.0)]
-        self._unchecked_from = end
+        rewards, self._unchecked_from = found
         if rewards.size:
             eta = self.discount.eta(TIME_INDEX_HORIZON)
-            peak = int(np.argmax(eta >= eta.max() * (1.0 - 1e-12)))  # the first of tied maxima
-            reward = float(rewards[0])
-            rise = f"until step {peak} ({eta[peak] / eta[0]:.3g} times its weight at step 0"
-            limit = self._env_time_limit()
-            if limit is not None and limit <= peak:  # the env ends the episode before the peak
-                rise += f"; {eta[limit - 1] / eta[0]:.3g} times at the last step of the time limit, {limit}"
-            effect = (
-                "a reward paid once at the end looks better the later it comes, so a stationary GSAC may "
-                "postpone it"
-                if reward > 0
-                else "a penalty paid once at the end weighs more the later it comes, so a stationary GSAC "
-                "may hurry into it"
-            )
-            warnings.warn(
-                f"GSAC: an episode ended by termination with reward {reward:.4g}, and the criterion rises "
-                f"{rise}): {effect}. "
-                "criterion_origin='episode' counts the criterion from the episode start up to its end, time "
-                "limit included: the one GSAC option measured to arrive on the terminating mazes (late, "
-                "where the criterion weighs the arrival most). SAC with the time left observed (rl-zoo's "
-                "TimeFeatureWrapper) and the time limit as the end (handle_timeout_termination=False) "
-                "arrived there as often and sooner (docs: 'Which criterion for which task').",
-                UserWarning,
-                stacklevel=2,
-            )
+            message = pay_once_message(float(rewards[0]), eta, self._env_time_limit())
+            warnings.warn(message, UserWarning, stacklevel=2)
             self._unchecked_from = None
 
     def _env_time_limit(self) -> int | None:
@@ -600,23 +573,9 @@ class GSAC(SAC):
         state is the next one, to pass back at the next call as ``evaluate_policy`` does."""
         if not getattr(self, "_time_indexed", False) or is_time_indexed(observation, self.observation_space):
             return super().predict(observation, state, episode_start, deterministic)
-        vectorized = is_vectorized_observation(observation, self.observation_space)
-        batch = observation
-        if not vectorized:
-            batch = (
-                {k: np.asarray(v)[None] for k, v in observation.items()}
-                if isinstance(observation, dict)
-                else np.asarray(observation)[None]
-            )
-        n_envs = len(next(iter(batch.values()))) if isinstance(batch, dict) else len(batch)
-        steps = (
-            np.zeros(n_envs, dtype=np.int64)
-            if state is None
-            else np.array(state, dtype=np.int64).reshape(n_envs)
+        timed, steps, vectorized = time_indexed_batch(
+            observation, self.observation_space, state, episode_start, self._step_scale
         )
-        if episode_start is not None:
-            steps[np.asarray(episode_start, dtype=bool).reshape(n_envs)] = 0
-        timed = add_elapsed_steps(batch, steps, self._step_scale)
         actions, _ = super().predict(timed, None, None, deterministic)
         return (actions if vectorized else actions[0]), steps + 1
 
