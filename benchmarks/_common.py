@@ -35,7 +35,7 @@ from sb3_delayed.compare.storage import (  # noqa: F401 (re-exported for the ben
 #: with before the default changed (so a resumed sweep trains what its results hold), the ``_mass`` arms
 #: (the actor's entropy per unit of criterion mass, ``entropy_scale="mass"``), ``_bf16`` (bfloat16-rounded
 #: products, ``matmul_precision="bf16"``) and ``gsac_d1_w01`` (``Phi_0 + 0.1 Phi_1``, GSAC's default since
-#: it was measured on the five tasks).
+#: it was measured on the five tasks; ``_shared``: on the shared critic layout).
 ARM_SPECS: dict[str, str] = {
     "sac": "sac",
     "gsac_d1": "gsac:delay=1,delay_weights=[0.0,1.0]@gsac_d1",
@@ -45,6 +45,7 @@ ARM_SPECS: dict[str, str] = {
     "gsac_d1_bf16": "gsac:delay=1,matmul_precision=bf16,delay_weights=[0.0,1.0]@gsac_d1_bf16",
     "sac_g995": "sac:gamma=0.995@sac_g995",
     "gsac_d1_w01": "gsac:delay=1,delay_weights=[1.0,0.1]@gsac_d1_w01",
+    "gsac_d1_w01_shared": "gsac:delay=1,delay_weights=[1.0,0.1],critic_layout=shared@gsac_d1_w01_shared",
 }
 ARMS = tuple(ARM_SPECS)
 

@@ -148,6 +148,9 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "gsac_w01_noent": ("gsac", {**W01, "backup_entropy": False}),
     # the decreasing far-sighted criterion with targets that do not back up the entropy bonus
     "gsac_toward997_noent": ("gsac", {**TOWARD_997_ARGS, "backup_entropy": False}),
+    # GSAC's default criterion on the shared layout (one trunk per twin, a head per level): issue of the
+    # default layout, one change against gsac_w01
+    "gsac_w01_shared": ("gsac", {**W01, "critic_layout": "shared"}),
 }
 ALGO_NAMES = {
     "sac": "SAC (gamma 0.99)",
@@ -170,6 +173,7 @@ ALGO_NAMES = {
     "sac_g997_alpha001": "SAC (gamma 0.997, temperature starting at 0.01)",
     "gsac_w01_noent": "GSAC (Phi_0 + 0.1 Phi_1, targets without the entropy bonus)",
     "gsac_toward997_noent": "GSAC (D=3, toward gamma 0.997, targets without the entropy bonus)",
+    "gsac_w01_shared": "GSAC default on the shared critic layout",
 }
 ALGOS = tuple(ARMS)
 #: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the
