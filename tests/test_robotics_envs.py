@@ -136,3 +136,19 @@ def test_every_family_is_made_reset_and_stepped(env_id):
         assert env.observation_space.contains(obs)
     finally:
         env.close()
+
+
+def test_the_versions_benchmark_reports_every_family_built_through_the_patch():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "robotics_versions.py"
+    lines = subprocess.run(
+        [sys.executable, str(script), "patched"], capture_output=True, text=True, check=True
+    ).stdout.split()
+    rows = [line.split(",") for line in lines]
+    assert len(rows) == 6 and {row[4] for row in rows} == {"ok"}
+    assert {row[0] for row in rows} == {mujoco.__version__}
+    # the patch is applied exactly where this MuJoCo fails the check
+    assert {row[2] for row in rows} == {str(robotics.joint_type_check_fails(mujoco))}
