@@ -21,12 +21,17 @@ It imports nothing of the package but ``GSAC``, so it times an older checkout as
     PYTHONPATH=/tmp/old python benchmarks/step_breakdown.py --out results/throughput/breakdown_<commit>
 
 Writes ``breakdown.csv`` and ``BREAKDOWN_COMMAND.txt`` under ``--out`` (``results/throughput/breakdown``).
+
+``--ratio-rounds N`` measures instead the ratio of GSAC's default to SAC in env-steps/s, the two models
+alternating (in a rotated order) over N rounds of 200 steps in one process, and prints one JSON line with the
+per-round ratios and their median: the before/after comparison of two checkouts, run alternately.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 import platform
 import shlex
@@ -169,6 +174,22 @@ def breakdown(name: str, env_id: str, steps: int, learning_starts: int, rate: fl
     }
 
 
+def default_to_sac_ratios(env_id: str, rounds: int, steps: int = 200) -> list[float]:
+    """Per round, GSAC's default env-steps/s over SAC's, the two alternating within the round."""
+    models = {name: make_model(name, env_id, learning_starts=300) for name in ("SAC", "GSAC default")}
+    for model in models.values():
+        model.learn(400)
+    ratios = []
+    for round_index in range(rounds):
+        speed = {}
+        for name in list(models) if round_index % 2 == 0 else list(models)[::-1]:
+            start = time.perf_counter()
+            models[name].learn(steps, reset_num_timesteps=False)
+            speed[name] = steps / (time.perf_counter() - start)
+        ratios.append(speed["GSAC default"] / speed["SAC"])
+    return ratios
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--envs", nargs="+", default=["Pendulum-v1", "Hopper-v5"])
@@ -178,10 +199,16 @@ def main() -> None:
     parser.add_argument("--cpu", type=int, default=0, help="CPU core to run on; -1: no pinning")
     parser.add_argument("--out", default="results/throughput/breakdown")
     parser.add_argument("--note", default="", help="a line for BREAKDOWN_COMMAND.txt (e.g. the commit timed)")
+    parser.add_argument("--ratio-rounds", type=int, default=0, help="only the default-to-SAC ratio (above)")
     args = parser.parse_args()
     if args.cpu >= 0:
         os.sched_setaffinity(0, {args.cpu})
     th.set_num_threads(1)
+    if args.ratio_rounds:
+        for env_id in args.envs:
+            ratios = default_to_sac_ratios(env_id, args.ratio_rounds)
+            print(json.dumps({"env": env_id, "ratios": ratios, "median": float(np.median(ratios))}))
+        return
     rate = gemm_rate()
     print(f"float32 matrix-product rate: {rate / 1e9:.0f} GFLOP/s")
     rows = [
