@@ -32,7 +32,6 @@ with a 95% percentile-bootstrap interval that resamples each arm's seeds. A task
 from __future__ import annotations
 
 import csv
-import io
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,7 +41,7 @@ import yaml
 
 from sb3_delayed.compare.arms import ArmError
 from sb3_delayed.compare.scores import load_histories, score_at, success_at
-from sb3_delayed.compare.storage import atomic_save, atomic_write_text
+from sb3_delayed.compare.storage import atomic_save, atomic_write_text, write_csv
 
 #: The files :func:`at_a_glance` writes beside the task file
 OUTPUT_STEM = "gsac_vs_sac"
@@ -237,20 +236,17 @@ def at_a_glance(task_file: str | Path, command: str, reps: int = 2000) -> list[G
     """Write ``gsac_vs_sac.csv``, ``.md`` and ``.png`` beside ``task_file``; return the rows."""
     rows = glance_rows(task_file, reps)
     out_dir = Path(task_file).parent
-    table = io.StringIO()
-    table.write(f"# {command}\n")
-    writer = csv.writer(table, lineterminator="\n")
-    header = ["task", "baseline", "baseline_arm", "score", "probability", "ci_low", "ci_high"]
-    writer.writerow([*header, "gsac_runs", "baseline_runs"])
-    for r in rows:
-        writer.writerow(
-            [
-                r.task, r.baseline, r.baseline_arm, r.score,
-                f"{r.probability:.4f}", f"{r.ci_low:.4f}", f"{r.ci_high:.4f}",
-                " ".join(f"{v:.4g}" for v in r.gsac_scores), " ".join(f"{v:.4g}" for v in r.baseline_scores),
-            ]
-        )  # fmt: skip
-    atomic_write_text(out_dir / f"{OUTPUT_STEM}.csv", table.getvalue())
+    table = [
+        {
+            "task": r.task, "baseline": r.baseline, "baseline_arm": r.baseline_arm, "score": r.score,
+            "probability": f"{r.probability:.4f}", "ci_low": f"{r.ci_low:.4f}", "ci_high": f"{r.ci_high:.4f}",
+            "gsac_runs": " ".join(f"{v:.4g}" for v in r.gsac_scores),
+            "baseline_runs": " ".join(f"{v:.4g}" for v in r.baseline_scores),
+        }
+        for r in rows
+    ]  # fmt: skip
+    columns = ["task", "baseline", "baseline_arm", "score", "probability", "ci_low", "ci_high"]
+    write_csv(out_dir / f"{OUTPUT_STEM}.csv", table, [*columns, "gsac_runs", "baseline_runs"], command)
     atomic_write_text(out_dir / f"{OUTPUT_STEM}.md", glance_markdown(rows, command))
     plot_glance(rows, out_dir / f"{OUTPUT_STEM}.png")
     return rows

@@ -88,14 +88,24 @@ def format_row(row: dict[str, Any]) -> str:
     )
 
 
-def write_commented_csv(path: str | os.PathLike, rows: list[dict[str, Any]], columns, command: str) -> None:
-    """Write ``rows`` atomically as CSV whose first line is ``# <command>`` (the line that made it)."""
+def write_csv(
+    path: str | os.PathLike, rows: list[dict[str, Any]], columns=None, command: str | None = None
+) -> None:
+    """Write ``rows`` atomically as CSV (``columns``: the first row's keys by default), its first line
+    ``# <command>`` (the line that made it) when ``command`` is given."""
     text = io.StringIO()
-    text.write(f"# {command}\n")
-    writer = csv.DictWriter(text, fieldnames=list(columns), lineterminator="\n")
+    if command is not None:
+        text.write(f"# {command}\n")
+    fieldnames = list(rows[0] if columns is None else columns)
+    writer = csv.DictWriter(text, fieldnames=fieldnames, lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
     atomic_write_text(path, text.getvalue())
+
+
+def write_commented_csv(path: str | os.PathLike, rows: list[dict[str, Any]], columns, command: str) -> None:
+    """Write ``rows`` atomically as CSV whose first line is ``# <command>`` (the line that made it)."""
+    write_csv(path, rows, columns, command)
 
 
 def read_json(path: str | os.PathLike) -> dict[str, Any] | None:

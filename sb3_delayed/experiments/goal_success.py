@@ -17,8 +17,6 @@ checkpoint and number of episodes) is not measured again.
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -30,7 +28,8 @@ import numpy as np
 from sb3_delayed.compare.bootstrap import bootstrap_mean_ci
 from sb3_delayed.compare.models import load_model, newest_checkpoints
 from sb3_delayed.compare.scores import arm_colors, arm_order
-from sb3_delayed.compare.storage import atomic_save, atomic_write_text
+from sb3_delayed.compare.storage import atomic_save, write_csv
+from sb3_delayed.experiments.episode_rows import measured_runs
 
 
 def frozen_normalizer(checkpoint: Path, env_id: str) -> Any:
@@ -106,24 +105,6 @@ def plot(
     plt.close(figure)
 
 
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(path, text.getvalue())
-
-
-def _measured(path: Path, episodes: int) -> dict[tuple[str, int, int], list[dict[str, Any]]]:
-    if not path.is_file():
-        return {}
-    by_run: dict[tuple[str, int, int], list[dict[str, Any]]] = defaultdict(list)
-    with open(path, newline="") as handle:
-        for row in csv.DictReader(handle):
-            by_run[(row["arm"], int(row["seed"]), int(row["steps"]))].append(row)
-    return {run: rows for run, rows in by_run.items() if len(rows) == episodes}
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", type=Path, required=True, help="the comparison's folder")
@@ -148,7 +129,7 @@ def main(argv: list[str] | None = None) -> None:
     if not runs:
         sys.exit(f"no checkpoint of {args.env} under {args.results}/models")
     env = gym.make(args.env)
-    done = _measured(out / "episodes.csv", args.episodes)
+    done = measured_runs(out / "episodes.csv", args.episodes)
     rows: list[dict[str, Any]] = []
     for _env_id, arm, seed, checkpoint in runs:
         steps = int(checkpoint.name.removeprefix("ckpt_"))
@@ -160,9 +141,9 @@ def main(argv: list[str] | None = None) -> None:
             rows.append(dict(arm=arm, seed=seed, steps=steps, episode=k, **play(model, env, k, normalizer)))
         success = np.mean([float(row["success"]) for row in rows[-args.episodes :]])
         print(f"{arm} seed {seed} at {steps} steps: success {success:.2f} on {args.episodes} shared goals")
-        _write_csv(out / "episodes.csv", rows)  # after every run: a killed command resumes from here
+        write_csv(out / "episodes.csv", rows)  # after every run: a killed command resumes from here
     summary = summarise(rows)
-    _write_csv(out / "summary.csv", summary)
+    write_csv(out / "summary.csv", summary)
     per_seed = {row["arm"]: [float(v) for v in row["per_seed"].split()] for row in summary}
     steps_text = ", ".join(sorted({str(row["steps"]) for row in rows}, key=int))
     title = f"{args.env}: final models ({steps_text} steps), the same {args.episodes} goals, 95% CI"

@@ -19,8 +19,6 @@ distances, ``--bands``, and over all episodes), ``reach.png`` and ``COMMAND.txt`
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -35,8 +33,9 @@ from tqdm import tqdm
 from sb3_delayed.compare.bootstrap import bootstrap_mean_ci
 from sb3_delayed.compare.models import load_model, newest_checkpoints
 from sb3_delayed.compare.scores import arm_colors, arm_order
-from sb3_delayed.compare.storage import atomic_write_text
+from sb3_delayed.compare.storage import write_csv
 from sb3_delayed.compare.sweep import bar_min_interval_s
+from sb3_delayed.experiments.episode_rows import measured_runs
 
 
 def maze_distances(maze_map: list[list[Any]]) -> dict[tuple[int, int], dict[tuple[int, int], int]]:
@@ -179,32 +178,14 @@ def plot(summary: list[dict[str, Any]], env_id: str, episodes: int, path: Path) 
     plt.close(fig)
 
 
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    """``rows`` as CSV, replacing ``path`` atomically (a killed command leaves the old file whole)."""
-    text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=list(rows[0]))
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(path, text.getvalue())
-
-
-def _measured(path: Path, episodes: int) -> dict[tuple[str, int, int], list[dict[str, Any]]]:
-    """The rows of ``reach.csv`` from an earlier command, by ``(arm, seed, steps)``: only the runs measured
-    on the same ``episodes``."""
-    if not path.is_file():
-        return {}
-    by_run: dict[tuple[str, int, int], list[dict[str, Any]]] = defaultdict(list)
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            first = row["first_at_goal"]
-            parsed = dict(
-                arm=row["arm"], seed=int(row["seed"]), steps=int(row["steps"]), episode=int(row["episode"]),
-                distance=int(row["distance"]), first_at_goal=int(first) if first else None,
-                steps_at_goal=int(row["steps_at_goal"]), success=float(row["success"]),
-                length=int(row["length"]),
-            )  # fmt: skip
-            by_run[(parsed["arm"], parsed["seed"], parsed["steps"])].append(parsed)
-    return {run: rows for run, rows in by_run.items() if len(rows) == episodes}
+def _parse_reach_row(row: dict[str, str]) -> dict[str, Any]:
+    """A row of ``reach.csv`` with its numbers read back (``first_at_goal`` empty: None)."""
+    first = row["first_at_goal"]
+    return dict(
+        arm=row["arm"], seed=int(row["seed"]), steps=int(row["steps"]), episode=int(row["episode"]),
+        distance=int(row["distance"]), first_at_goal=int(first) if first else None,
+        steps_at_goal=int(row["steps_at_goal"]), success=float(row["success"]), length=int(row["length"]),
+    )  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -228,7 +209,7 @@ def main(argv: list[str] | None = None) -> None:
     runs = list(newest_checkpoints(args.results, envs=[args.env], arms=args.arms, seeds=args.seeds))
     if not runs:
         sys.exit(f"no checkpoint of {args.env} under {args.results}/models")
-    done = _measured(out / "reach.csv", args.episodes)
+    done = measured_runs(out / "reach.csv", args.episodes, _parse_reach_row)
     rows: list[dict[str, Any]] = []
     for _env_id, arm, seed, checkpoint in runs:
         steps = int(checkpoint.name.removeprefix("ckpt_"))
@@ -242,10 +223,10 @@ def main(argv: list[str] | None = None) -> None:
             rows.append(dict(arm=arm, seed=seed, steps=steps, episode=k, **rollout(model, env, k, distances)))
         success = np.mean([row["success"] for row in rows[-args.episodes :]])
         print(f"{arm} seed {seed} at {steps}: success {success:.2f}")
-        _write_csv(out / "reach.csv", rows)  # after every run: a killed command resumes from here
+        write_csv(out / "reach.csv", rows)  # after every run: a killed command resumes from here
     summary = summarise(rows)
-    _write_csv(out / "reach_summary.csv", summary)
-    _write_csv(out / "reach_bands.csv", summarise(distance_bands(rows, args.bands)))
+    write_csv(out / "reach_summary.csv", summary)
+    write_csv(out / "reach_bands.csv", summarise(distance_bands(rows, args.bands)))
     plot(summary, args.env, args.episodes, out / "reach.png")
     command = " ".join(argv if argv is not None else sys.argv[1:])
     (out / "COMMAND.txt").write_text(f"python -m sb3_delayed.experiments.pointmaze_reach {command}\n")
