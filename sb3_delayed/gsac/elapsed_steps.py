@@ -17,7 +17,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.utils import is_vectorized_observation
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, unwrap_vec_normalize
 
 from sb3_delayed.gsac.options import TRUNCATED_ELAPSED_STEPS, UnsupportedSpaceError, check_choice
 
@@ -150,3 +150,16 @@ class ElapsedStepVecEnv(VecEnvWrapper):
                 )
         self.steps[np.asarray(dones, dtype=bool)] = 0
         return add_elapsed_steps(observation, self.steps, self.step_scale), rewards, dones, infos
+
+
+def with_elapsed_steps(env: VecEnv, step_scale: float, truncated_elapsed_step: str = "next") -> VecEnv:
+    """``env`` with the elapsed-step feature (``env`` itself when it has it already). Refuses a
+    ``VecNormalize`` inside: its stored original observations would have no elapsed step."""
+    if isinstance(env, ElapsedStepVecEnv):
+        return env
+    if unwrap_vec_normalize(env) is not None:
+        raise ValueError(
+            "criterion_origin='episode' does not support VecNormalize (its stored original observations "
+            "have no elapsed step); normalise inside the environment instead"
+        )
+    return ElapsedStepVecEnv(env, step_scale, truncated_elapsed_step)

@@ -29,6 +29,7 @@ from sb3_delayed.gsac.elapsed_steps import (
     is_time_indexed,
     time_indexed_batch,
     time_indexed_space,
+    with_elapsed_steps,
 )
 from sb3_delayed.gsac.options import (
     _DEFAULT_GAMMA,
@@ -540,15 +541,8 @@ class GSAC(SAC):
 
     def _time_indexed_env(self, env: VecEnv) -> VecEnv:
         """``env`` with the elapsed-step feature (``criterion_origin="episode"``)."""
-        if isinstance(env, ElapsedStepVecEnv):
-            return env
-        if unwrap_vec_normalize(env) is not None:
-            raise ValueError(
-                "criterion_origin='episode' does not support VecNormalize (its stored original observations "
-                "have no elapsed step); normalise inside the environment instead"
-            )
         # (models saved before the option existed counted truncations as "next")
-        return ElapsedStepVecEnv(env, self._step_scale, getattr(self, "truncated_elapsed_step", "next"))
+        return with_elapsed_steps(env, self._step_scale, getattr(self, "truncated_elapsed_step", "next"))
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         """SB3's ``set_env``; under ``criterion_origin="episode"`` the env gets the elapsed-step feature."""
