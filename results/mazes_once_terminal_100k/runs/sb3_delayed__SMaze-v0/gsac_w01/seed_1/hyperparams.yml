@@ -1,0 +1,14 @@
+sb3_delayed/SMaze-v0:
+  delay: 1
+  delay_weights:
+  - 1.0
+  - 0.1
+  entropy_scale: mass
+  env_kwargs:
+    goal_payment: once_terminal
+  gammas:
+  - 0.99
+  - 0.99
+  learning_starts: 1000
+  n_timesteps: 100000.0
+  policy: MlpPolicy
