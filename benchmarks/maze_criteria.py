@@ -71,6 +71,10 @@ def criteria() -> dict[str, DelayedDiscount]:
         named[f"Phi_0 + {weight} Phi_1 (0.99, 0.99)"] = DelayedDiscount([0.99, 0.99], [1.0, weight])
     for target in (0.995, 0.997):
         named[f"toward_geometric(0.99, {target}, D=5)"] = DelayedDiscount.toward_geometric(0.99, target, 5)
+    # the depth trained on the mazes (D=3), the cheapest (D=1), and D=3 aimed further
+    for target, depth in ((0.997, 1), (0.997, 3), (0.999, 3)):
+        discount = DelayedDiscount.toward_geometric(0.99, target, depth)
+        named[f"toward_geometric(0.99, {target}, D={depth})"] = discount
     return named
 
 

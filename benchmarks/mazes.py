@@ -72,14 +72,19 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 #: GSAC's default criterion ``Phi_0 + 0.1 Phi_1`` with the "mass" actor, and it counted from the episode start
 W01 = {"entropy_scale": "mass", "delay_weights": [1.0, 0.1]}
 W01_EPISODE = {**W01, "criterion_origin": "episode"}
-#: ``DelayedDiscount.toward_geometric(0.99, 0.997, 3)``: the weights of the arm ``gsac_toward997``
-TOWARD_997 = DelayedDiscount.toward_geometric(0.99, 0.997, 3)
 #: SB3's replay buffer stores a time-limit truncation as a termination: the time limit ends the task
 TIME_LIMIT_ENDS_IT = {"replay_buffer_kwargs": {"handle_timeout_termination": False}}
-TOWARD_997_ARGS = {
-    "entropy_scale": "mass", "delay": 3, "gammas": [0.99] * 4,
-    "delay_weights": [float(f"{w:.6g}") for w in TOWARD_997.weights],
-}  # fmt: skip
+
+
+def toward_args(target: float, depth: int = 3) -> dict[str, Any]:
+    """GSAC's arguments for ``DelayedDiscount.toward_geometric(0.99, target, depth)``, "mass" actor."""
+    discount = DelayedDiscount.toward_geometric(0.99, target, depth)
+    weights = [float(f"{w:.6g}") for w in discount.weights]
+    return {"entropy_scale": "mass", "delay": depth, "gammas": [0.99] * (depth + 1), "delay_weights": weights}
+
+
+#: the arm ``gsac_toward997``: the horizon of gamma 0.997 from levels that bootstrap with 0.99
+TOWARD_997_ARGS = toward_args(0.997)
 #: Arms of the study: the base algorithm (its ``zoo_hyperparams`` entry) and the arguments the arm sets on
 #: top of that entry. ``sac`` and ``gsac`` are the shipped entries; the others are the candidate fixes and
 #: baselines of the maze study (README, "Continuous mazes"), each changing one thing.
@@ -128,8 +133,8 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
             "replay_buffer_kwargs": {"handle_timeout_termination": True},
         },
     ),
-    # a criterion that does not rise (TOWARD_997): a decreasing eta within 6% of 0.997^t up to step 200, every
-    # level bootstrapping with gamma 0.99 (stationary, no time index)
+    # a criterion that does not rise: a decreasing eta within 6% of 0.997^t up to step 200, every level
+    # bootstrapping with gamma 0.99 (stationary, no time index)
     "gsac_toward997": ("gsac", TOWARD_997_ARGS),
     # the same criterion counted from the episode start, the time limit ending it: gsac_episode_tl's deadline
     # without its rising weights
@@ -148,6 +153,9 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "gsac_w01_noent": ("gsac", {**W01, "backup_entropy": False}),
     # the decreasing far-sighted criterion with targets that do not back up the entropy bonus
     "gsac_toward997_noent": ("gsac", {**TOWARD_997_ARGS, "backup_entropy": False}),
+    # the same depth aimed at gamma 0.999: the decreasing D=3 criterion that prefers the far goal from every
+    # contested cell of the every-step mazes (toward 0.997 at D=3 prefers it from 6 of 8; maze_criteria.py)
+    "gsac_toward999_noent": ("gsac", {**toward_args(0.999), "backup_entropy": False}),
     # GSAC's default criterion on the shared layout (one trunk per twin, a head per level): issue of the
     # default layout, one change against gsac_w01
     "gsac_w01_shared": ("gsac", {**W01, "critic_layout": "shared"}),
@@ -173,6 +181,7 @@ ALGO_NAMES = {
     "sac_g997_alpha001": "SAC (gamma 0.997, temperature starting at 0.01)",
     "gsac_w01_noent": "GSAC (Phi_0 + 0.1 Phi_1, targets without the entropy bonus)",
     "gsac_toward997_noent": "GSAC (D=3, toward gamma 0.997, targets without the entropy bonus)",
+    "gsac_toward999_noent": "GSAC (D=3, toward gamma 0.999, targets without the entropy bonus)",
     "gsac_w01_shared": "GSAC default on the shared critic layout",
 }
 ALGOS = tuple(ARMS)
