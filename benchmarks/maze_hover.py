@@ -28,7 +28,8 @@ Usage::
 
 Writes ``hover/probes.csv`` (one row per model, probe state and level), ``hover/summary.csv`` (medians over
 the probe states per model and level) and ``hover/<maze>.png`` (level 0's value, its reward and entropy
-parts over training, and the temperature) in the results folder, each CSV headed by the command. Models
+parts over training, and the temperature) and ``hover/levels.png`` (every level's value over its worth, for
+the runs with several levels) in the results folder, each CSV headed by the command. Models
 already measured are not measured again (delete ``probes.csv`` to redo them).
 """
 
@@ -287,6 +288,68 @@ def plot(summary: list[dict[str, Any]], out_dir: Path) -> list[Path]:
     return paths
 
 
+def plot_levels(summary: list[dict[str, Any]], out_dir: Path) -> Path | None:
+    """One panel per run with more than one level whose rollouts reach a goal from 30k steps on: each level's
+    value at the probe states over what it is worth there (its reward part, plus its entropy part where the
+    targets back it up), over training, on a log scale (1: exact); the title says how often they arrive."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    def worth(row: dict[str, Any]) -> float:
+        backed_up = str(row["backup_entropy"]) == "True"
+        return row["reward_part"] + (row["entropy_part"] if backed_up else 0.0)
+
+    def run_of(row: dict[str, Any]) -> tuple:
+        return row["maze"], row["arm"], row["seed"]
+
+    # runs with several levels whose rollouts reach a goal (a ratio needs a worth above 0)
+    runs = sorted({(r["maze"], r["arm"], r["seed"]) for r in summary if r["level"] > 0})
+    late = [r for r in summary if r["steps"] >= 30_000]
+    runs = [run for run in runs if all(worth(r) > 1e-6 for r in late if run_of(r) == run)]
+    if not runs:
+        return None
+    columns = min(4, len(runs))
+    n_rows = -(-len(runs) // columns)
+    figure, axes = plt.subplots(
+        n_rows, columns, figsize=(3.6 * columns, 3.0 * n_rows + 0.9), squeeze=False, sharey=True
+    )
+    colors = plt.get_cmap("viridis")
+    n_levels = 1 + max(r["level"] for r in summary)
+    for axis, (maze, arm, seed) in zip(axes.flat, runs, strict=False):
+        rows = [r for r in summary if (r["maze"], r["arm"], r["seed"]) == (maze, arm, seed)]
+        for level in sorted({r["level"] for r in rows}):
+            points = sorted((r["steps"], r) for r in rows if r["level"] == level)
+            steps = np.array([step for step, _ in points]) / 1000
+            ratio = [r["value"] / worth(r) if abs(worth(r)) > 1e-9 else np.nan for _, r in points]
+            color = colors(level / max(n_levels - 1, 1))
+            axis.plot(steps, ratio, "o-", color=color, label=f"level {level}", markersize=3)
+        axis.axhline(1.0, color="black", linestyle=":", linewidth=1)
+        last = max(rows, key=lambda r: r["steps"])
+        name = ALGO_NAMES.get(arm, arm).replace(", targets without the entropy bonus", "")
+        title = f"{maze}, {name}, seed {seed}\nprobe rollouts reaching a goal: {last['arrived']:.0%}"
+        axis.set_title(title, fontsize=7)
+        axis.set_yscale("symlog", linthresh=0.1)
+        axis.set_xlabel("training steps (thousands)", fontsize=8)
+    for axis in axes[:, 0]:
+        axis.set_ylabel("value / Monte-Carlo worth\n(1 = exact, log scale)", fontsize=8)
+    for axis in list(axes.flat)[len(runs) :]:
+        axis.set_visible(False)
+    handles, labels = max((a.get_legend_handles_labels() for a in axes.flat), key=lambda h: len(h[1]))
+    figure.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    figure.suptitle(
+        "Next to a goal that ends the episode: each critic level's value over what it is worth there,\n"
+        "for the learners with several levels",
+        fontsize=10,
+    )
+    figure.tight_layout(rect=(0, 0.06, 1, 0.93))
+    path = out_dir / "levels.png"
+    figure.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(figure)
+    return path
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, required=True, help="a benchmarks/mazes.py results folder")
@@ -335,8 +398,9 @@ def main(argv: list[str] | None = None) -> None:
         pool.close()
     summary = summarize(rows)
     write_commented_csv(out_dir / "summary.csv", summary, SUMMARY_COLUMNS, command)
-    for path in plot(summary, out_dir):
-        print(f"wrote {path}")
+    for path in [*plot(summary, out_dir), plot_levels(summary, out_dir)]:
+        if path is not None:
+            print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -70,6 +70,7 @@ def test_hover_measurements_of_tiny_models(tmp_path):
     expected = {("sac", "0"), ("gsac_w01_noent", "0"), ("gsac_w01_noent", "1")}
     assert {(r["arm"], r["level"]) for r in summary} == expected
     assert (tmp_path / "hover" / "UMaze.png").is_file()
+    assert (tmp_path / "hover" / "levels.png").is_file()  # gsac_w01_noent has two levels
     # measured models are not measured again
     before = (tmp_path / "hover" / "probes.csv").read_text()
     maze_hover.main(["--out", str(tmp_path), "--rollouts", "1", "--horizon", "30"])
