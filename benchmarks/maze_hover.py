@@ -171,6 +171,12 @@ def rollouts(model: Any, pool: ProbePool, horizon: int, seed: int) -> dict[str, 
     }
 
 
+def worth(reward_part: float, entropy_part: float, backup_entropy: bool) -> float:
+    """What a critic level's value should be: its rewards' part, plus the entropy part where the targets
+    back the entropy bonus up."""
+    return reward_part + (entropy_part if backup_entropy else 0.0)
+
+
 def measure_model(model: Any, pool: ProbePool, horizon: int, seed: int) -> list[dict[str, Any]]:
     """One row per probe cell and level: the critic's value, its twins' gap, the Monte-Carlo parts."""
     if getattr(model, "_time_indexed", False):
@@ -192,7 +198,7 @@ def measure_model(model: Any, pool: ProbePool, horizon: int, seed: int) -> list[
         arrivals = result["arrival"][index]
         for level in range(phi.shape[0]):
             value = float(twins[level, :, index].min())
-            truth = reward_parts[index, level] + (entropy_parts[index, level] if backup else 0.0)
+            truth = worth(reward_parts[index, level], entropy_parts[index, level], backup)
             rows.append({
                 "row": cell[0], "col": cell[1], "goal_distance": distance, "level": level, "alpha": alpha,
                 "backup_entropy": backup, "value": value,
@@ -297,17 +303,16 @@ def plot_levels(summary: list[dict[str, Any]], out_dir: Path) -> Path | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    def worth(row: dict[str, Any]) -> float:
-        backed_up = str(row["backup_entropy"]) == "True"
-        return row["reward_part"] + (row["entropy_part"] if backed_up else 0.0)
+    def row_worth(row: dict[str, Any]) -> float:  # summary rows hold backup_entropy as read from CSV
+        return worth(row["reward_part"], row["entropy_part"], str(row["backup_entropy"]) == "True")
 
     def run_of(row: dict[str, Any]) -> tuple:
         return row["maze"], row["arm"], row["seed"]
 
     # runs with several levels whose rollouts reach a goal (a ratio needs a worth above 0)
-    runs = sorted({(r["maze"], r["arm"], r["seed"]) for r in summary if r["level"] > 0})
+    runs = sorted({run_of(r) for r in summary if r["level"] > 0})
     late = [r for r in summary if r["steps"] >= 30_000]
-    runs = [run for run in runs if all(worth(r) > 1e-6 for r in late if run_of(r) == run)]
+    runs = [run for run in runs if all(row_worth(r) > 1e-6 for r in late if run_of(r) == run)]
     if not runs:
         return None
     columns = min(4, len(runs))
@@ -318,11 +323,11 @@ def plot_levels(summary: list[dict[str, Any]], out_dir: Path) -> Path | None:
     colors = plt.get_cmap("viridis")
     n_levels = 1 + max(r["level"] for r in summary)
     for axis, (maze, arm, seed) in zip(axes.flat, runs, strict=False):
-        rows = [r for r in summary if (r["maze"], r["arm"], r["seed"]) == (maze, arm, seed)]
+        rows = [r for r in summary if run_of(r) == (maze, arm, seed)]
         for level in sorted({r["level"] for r in rows}):
             points = sorted((r["steps"], r) for r in rows if r["level"] == level)
             steps = np.array([step for step, _ in points]) / 1000
-            ratio = [r["value"] / worth(r) if abs(worth(r)) > 1e-9 else np.nan for _, r in points]
+            ratio = [r["value"] / row_worth(r) if abs(row_worth(r)) > 1e-9 else np.nan for _, r in points]
             color = colors(level / max(n_levels - 1, 1))
             axis.plot(steps, ratio, "o-", color=color, label=f"level {level}", markersize=3)
         axis.axhline(1.0, color="black", linestyle=":", linewidth=1)
