@@ -28,6 +28,33 @@ from sb3_delayed.compare.storage import (  # noqa: F401 (re-exported for the ben
     save_replay_buffer,
     write_commented_csv,
 )
+from sb3_delayed.discount import DelayedDiscount
+
+
+def toward_args(target: float, depth: int = 3) -> dict[str, Any]:
+    """GSAC's arguments for ``DelayedDiscount.toward_geometric(0.99, target, depth)``, "mass" actor."""
+    discount = DelayedDiscount.toward_geometric(0.99, target, depth)
+    weights = [float(f"{w:.6g}") for w in discount.weights]
+    return {"entropy_scale": "mass", "delay": depth, "gammas": [0.99] * (depth + 1), "delay_weights": weights}
+
+
+def override_text(value: Any) -> str:
+    """An override as an arm spec writes it, in YAML flow style: ``0.995``, ``mass``, ``[1.0,0.1]``,
+    ``{handle_timeout_termination: false}`` (a mapping, which rl-zoo passes on as it is)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(override_text(item) for item in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ",".join(f"{key}: {override_text(item)}" for key, item in value.items()) + "}"
+    return str(value)
+
+
+def arm_spec_of(algo: str, overrides: dict[str, Any], name: str) -> str:
+    """The ``sb3-delayed compare`` arm spec ``ALGO:KEY=VALUE,...@NAME`` of an algorithm and its overrides."""
+    options = ",".join(f"{key}={override_text(value)}" for key, value in overrides.items())
+    return f"{algo}:{options}@{name}" if options else f"{algo}@{name}"
+
 
 #: The MuJoCo study's arms as ``sb3-delayed compare`` arm specs (``ALGO:KEY=VALUE,...@NAME``): stock SAC,
 #: SAC with gamma 0.995 (the longer horizon a sceptic asks for: GSAC's criterion weighs later rewards more
@@ -46,6 +73,18 @@ ARM_SPECS: dict[str, str] = {
     "sac_g995": "sac:gamma=0.995@sac_g995",
     "gsac_d1_w01": "gsac:delay=1,delay_weights=[1.0,0.1]@gsac_d1_w01",
     "gsac_d1_w01_shared": "gsac:delay=1,delay_weights=[1.0,0.1],critic_layout=shared@gsac_d1_w01_shared",
+    # the candidates for one default (the maze study's): SAC at gamma 0.997 with and without the entropy bonus
+    # in its targets (the latter as GSAC delay 0, SAC's update), and the decreasing D=3 criterion toward
+    # gamma 0.999 from levels at 0.99, its targets without the bonus
+    "sac_g997": "sac:gamma=0.997@sac_g997",
+    "sac_g997_noent": arm_spec_of(
+        "gsac",
+        {"delay": 0, "gammas": [0.997], "delay_weights": [1.0], "backup_entropy": False},
+        "sac_g997_noent",
+    ),
+    "gsac_toward999_noent": arm_spec_of(
+        "gsac", {**toward_args(0.999), "backup_entropy": False}, "gsac_toward999_noent"
+    ),
 }
 ARMS = tuple(ARM_SPECS)
 

@@ -47,14 +47,15 @@ if __package__ in (None, ""):
 
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import (  # noqa: E402
+    arm_spec_of,
     atomic_save,
     atomic_write_json,
     read_json,
     run_dir,
+    toward_args,
 )
 from sb3_delayed.compare.arms import parse_arm, read_entry  # noqa: E402
 from sb3_delayed.compare.models import load_run_model, run_env_wrapper  # noqa: E402
-from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 from sb3_delayed.envs.point_maze import GOAL_PAYMENTS  # noqa: E402
 from sb3_delayed.evaluation import PerCellEvaluation, evaluate_per_cell  # noqa: E402
 from sb3_delayed.experiments.maze_geometry import (  # noqa: E402, F401  (MAZES, contested_cells: re-exported)
@@ -74,13 +75,6 @@ W01 = {"entropy_scale": "mass", "delay_weights": [1.0, 0.1]}
 W01_EPISODE = {**W01, "criterion_origin": "episode"}
 #: SB3's replay buffer stores a time-limit truncation as a termination: the time limit ends the task
 TIME_LIMIT_ENDS_IT = {"replay_buffer_kwargs": {"handle_timeout_termination": False}}
-
-
-def toward_args(target: float, depth: int = 3) -> dict[str, Any]:
-    """GSAC's arguments for ``DelayedDiscount.toward_geometric(0.99, target, depth)``, "mass" actor."""
-    discount = DelayedDiscount.toward_geometric(0.99, target, depth)
-    weights = [float(f"{w:.6g}") for w in discount.weights]
-    return {"entropy_scale": "mass", "delay": depth, "gammas": [0.99] * (depth + 1), "delay_weights": weights}
 
 
 #: the arm ``gsac_toward997``: the horizon of gamma 0.997 from levels that bootstrap with 0.99
@@ -196,24 +190,11 @@ EVAL_EPISODES = 10
 # ----------------------------------------------------------------------------------------------
 # Arms as compare arm specs
 # ----------------------------------------------------------------------------------------------
-def override_text(value: Any) -> str:
-    """An override as an arm spec writes it, in YAML flow style: ``0.995``, ``mass``, ``[1.0,0.1]``,
-    ``{handle_timeout_termination: false}`` (a mapping, which rl-zoo passes on as it is)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (list, tuple)):
-        return "[" + ",".join(override_text(item) for item in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ",".join(f"{key}: {override_text(item)}" for key, item in value.items()) + "}"
-    return str(value)
-
-
 def arm_spec(arm: str) -> str:
     """The ``sb3-delayed compare`` spec of an arm of ``ARMS`` (``ALGO:KEY=VALUE,...@NAME``); ``ValueError``
     unless it parses back to that arm's algorithm, overrides and name."""
     algo, overrides = ARMS[arm]
-    options = ",".join(f"{key}={override_text(value)}" for key, value in overrides.items())
-    spec = f"{algo}:{options}@{arm}" if options else f"{algo}@{arm}"
+    spec = arm_spec_of(algo, overrides, arm)
     parsed = parse_arm(spec)
     if (parsed.algo, parsed.overrides, parsed.name) != (algo, overrides, arm):
         raise ValueError(f"arm {arm!r}: the spec {spec!r} reads back as {parsed}")

@@ -27,6 +27,7 @@ if str(REPO_ROOT) not in sys.path:
 from benchmarks import _common  # noqa: E402
 from benchmarks import mujoco as runner  # noqa: E402
 from sb3_delayed.compare import bootstrap, report, runs, scores  # noqa: E402
+from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 
 TINY = """
 Pendulum-v1:
@@ -192,6 +193,15 @@ def test_shipped_settings_differ_only_by_the_delay():
             entries, notes = arm_entries(arms, env_id, files)  # refuses entries that differ beyond the delay
             assert notes == [f"{env_id}: SAC and GSAC read the same entry apart from GSAC's own keys"]
             assert entries["sac_g995"]["gamma"] == 0.995
+            assert entries["sac_g997"]["gamma"] == 0.997
+            # the default's candidates: SAC's update at 0.997 and the D=3 criterion toward 0.999, both without
+            # the entropy bonus in their targets
+            sac_noent, toward = entries["sac_g997_noent"], entries["gsac_toward999_noent"]
+            assert (sac_noent["delay"], sac_noent["gammas"]) == (0, [0.997])
+            assert sac_noent["backup_entropy"] is False
+            assert (toward["delay"], toward["gammas"], toward["backup_entropy"]) == (3, [0.99] * 4, False)
+            expected = DelayedDiscount.toward_geometric(0.99, 0.999, 3).weights
+            np.testing.assert_allclose(toward["delay_weights"], expected, rtol=1e-5)
             for arm, delay in DELAYS.items():
                 entry = entries[arm]
                 assert entry["delay"] == delay and len(entry["gammas"]) == delay + 1
@@ -468,11 +478,12 @@ def test_stratified_bootstrap_resamples_runs_within_tasks():
 
 def test_every_arm_has_its_own_figure_colour():
     from benchmarks._common import ARMS
-    from sb3_delayed.compare.scores import arm_colors
+    from sb3_delayed.compare.scores import arm_colors, arm_order
 
     colors = arm_colors(ARMS)
     assert set(colors) == set(ARMS) and len(set(colors.values())) == len(ARMS)
-    assert colors["sac"] == "C0"  # the baseline first, then the other arms by name
+    assert arm_order(ARMS)[0] == "sac"  # the baseline first, then the other arms by name
+    assert arm_colors(ARMS[:10])["sac"] == "C0"  # up to ten arms: matplotlib's cycle, the baseline blue
 
 
 def test_episode_soft_level_values_by_hand():
