@@ -566,3 +566,25 @@ def test_her_replay_buffer_checkpoint_round_trip(tmp_path: Path):
     np.testing.assert_array_equal(closed, [n - cut] * (n - cut))
     assert restored.dones[n - 1, 0] == 1 and restored.timeouts[n - 1, 0] == 1
     restored.sample(8)  # relabels goals within the stored episodes
+
+
+def test_policy_entropy_statistics_of_a_small_model():
+    from stable_baselines3 import SAC
+
+    from benchmarks import policy_entropy
+    from sb3_delayed import GSAC
+
+    for model in (
+        SAC("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, seed=0),
+        GSAC("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, seed=0),
+    ):
+        entropy = policy_entropy.policy_statistics(model, "Pendulum-v1", steps=20)
+        assert set(entropy) == {"mean_log_pi", "mean_log_std", "saturated_share"}
+        assert np.isfinite(entropy["mean_log_pi"]) and 0.0 <= entropy["saturated_share"] <= 1.0
+        assert abs(entropy["mean_log_std"]) < 1.0  # an untrained actor's log_std head starts near 0
+    # gSDE (rl-zoo's MountainCar entry): log_std is the parameter matrix, untrained at log_std_init; one
+    # exploration matrix per call, drawn from the seed, so two calls agree
+    sde_kwargs = {"net_arch": [8], "log_std_init": -2.0}
+    sde = GSAC("MlpPolicy", "Pendulum-v1", use_sde=True, policy_kwargs=sde_kwargs)
+    first, second = (policy_entropy.policy_statistics(sde, "Pendulum-v1", steps=20) for _ in range(2))
+    assert first == second and first["mean_log_std"] == pytest.approx(-2.0)
