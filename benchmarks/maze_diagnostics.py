@@ -423,15 +423,21 @@ def plot_preference(rows: list[dict[str, str]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     arms = sorted({(row["maze"], row["arm"]) for row in rows})
-    figure, axes = plt.subplots(1, len(arms), figsize=(3.2 * len(arms), 3.4), squeeze=False, sharey=True)
-    for ax, (maze, arm) in zip(axes[0], arms, strict=True):
+    columns = min(len(arms), 4)  # rows of at most four panels, each readable
+    n_rows = -(-len(arms) // columns)
+    figure, axes = plt.subplots(
+        n_rows, columns, figsize=(3.6 * columns, 3.4 * n_rows), squeeze=False, sharey=True
+    )
+    for ax in axes.flat[len(arms) :]:
+        ax.set_visible(False)
+    for ax, (maze, arm) in zip(axes.flat[: len(arms)], arms, strict=True):
         selected = [row for row in rows if (row["maze"], row["arm"]) == (maze, arm)]
         top = max(int(row["level"]) for row in selected)
         selected = [row for row in selected if int(row["level"]) == top]
         steps = sorted({int(row["timestep"]) for row in selected})
         seeds = sorted({str(row["seed"]) for row in selected})
         measures = {
-            f"critic level {top} argmax": lambda r: float(r["critic_argmax_to_best"]),
+            "critic's top level argmax": lambda r: float(r["critic_argmax_to_best"]),
             "actor's criterion argmax": lambda r: float(r["actor_argmax_to_best"]),
             "policy mean action": lambda r: float(r["policy_mean_to_best"]),
             "policy reaches best": lambda r: float(r["policy_reaches"] == "best"),
@@ -442,9 +448,11 @@ def plot_preference(rows: list[dict[str, str]], path: Path) -> None:
         ax.set_title(f"{maze} {ALGO_NAMES.get(arm, arm)}\n({len(seeds)} seed(s))", fontsize=8)
         ax.set_xlabel("training steps")
         ax.set_ylim(-0.05, 1.05)
-    axes[0, 0].set_ylabel("share of contested cells pointing to best")
-    axes[0, -1].legend(fontsize=6)
-    figure.tight_layout()
+    for ax in axes[:, 0]:
+        ax.set_ylabel("share of contested cells\npointing to the best goal")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    figure.tight_layout(rect=(0, 0.06, 1, 1))
     atomic_save(path, lambda p: figure.savefig(p, format="png", dpi=120))
     plt.close(figure)
 
