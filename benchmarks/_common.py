@@ -56,6 +56,13 @@ def arm_spec_of(algo: str, overrides: dict[str, Any], name: str) -> str:
     return f"{algo}:{options}@{name}" if options else f"{algo}@{name}"
 
 
+#: The default's candidates, GSAC arguments shared by the maze and MuJoCo studies: SAC at gamma 0.997 as GSAC
+#: delay 0 (SAC's update) and the decreasing D=3 criterion toward gamma 0.999, both with targets that do not
+#: back up the entropy bonus
+SAC_G997_NOENT_ARGS: dict[str, Any] = {"delay": 0, "gammas": [0.997], "backup_entropy": False}
+TOWARD_999_NOENT_ARGS: dict[str, Any] = {**toward_args(0.999), "backup_entropy": False}
+
+
 #: The MuJoCo study's arms as ``sb3-delayed compare`` arm specs (``ALGO:KEY=VALUE,...@NAME``): stock SAC,
 #: SAC with gamma 0.995 (the longer horizon a sceptic asks for: GSAC's criterion weighs later rewards more
 #: than gamma 0.99 does), GSAC with delay 1 and 2 and the paper's one-hot criterion ``L_D`` they were run
@@ -77,14 +84,9 @@ ARM_SPECS: dict[str, str] = {
     # in its targets (the latter as GSAC delay 0, SAC's update), and the decreasing D=3 criterion toward
     # gamma 0.999 from levels at 0.99, its targets without the bonus
     "sac_g997": "sac:gamma=0.997@sac_g997",
-    "sac_g997_noent": arm_spec_of(
-        "gsac",
-        {"delay": 0, "gammas": [0.997], "delay_weights": [1.0], "backup_entropy": False},
-        "sac_g997_noent",
-    ),
-    "gsac_toward999_noent": arm_spec_of(
-        "gsac", {**toward_args(0.999), "backup_entropy": False}, "gsac_toward999_noent"
-    ),
+    # (delay_weights pinned: the paper's entries set them for delay 1)
+    "sac_g997_noent": arm_spec_of("gsac", {**SAC_G997_NOENT_ARGS, "delay_weights": [1.0]}, "sac_g997_noent"),
+    "gsac_toward999_noent": arm_spec_of("gsac", TOWARD_999_NOENT_ARGS, "gsac_toward999_noent"),
 }
 ARMS = tuple(ARM_SPECS)
 

@@ -47,6 +47,8 @@ if __package__ in (None, ""):
 
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import (  # noqa: E402
+    SAC_G997_NOENT_ARGS,
+    TOWARD_999_NOENT_ARGS,
     arm_spec_of,
     atomic_save,
     atomic_write_json,
@@ -140,7 +142,7 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "gsac_absorbing": ("gsac", {**W01, "terminal_targets": "absorbing"}),
     # the hover diagnosis (one change each against sac_g997 / gsac_w01, same seeds): SAC at gamma 0.997 as
     # GSAC delay 0 (SAC's update) with targets that do not back up the entropy bonus (the actor keeps it)
-    "sac_g997_noent": ("gsac", {"delay": 0, "gammas": [0.997], "backup_entropy": False}),
+    "sac_g997_noent": ("gsac", SAC_G997_NOENT_ARGS),
     # SAC at gamma 0.997 with the learnt temperature starting at 0.01 instead of 1
     "sac_g997_alpha001": ("sac", {"gamma": 0.997, "ent_coef": "auto_0.01"}),
     # GSAC's default criterion with targets that do not back up the entropy bonus
@@ -149,7 +151,7 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "gsac_toward997_noent": ("gsac", {**TOWARD_997_ARGS, "backup_entropy": False}),
     # the same depth aimed at gamma 0.999: the decreasing D=3 criterion that prefers the far goal from every
     # contested cell of the every-step mazes (toward 0.997 at D=3 prefers it from 6 of 8; maze_criteria.py)
-    "gsac_toward999_noent": ("gsac", {**toward_args(0.999), "backup_entropy": False}),
+    "gsac_toward999_noent": ("gsac", TOWARD_999_NOENT_ARGS),
     # GSAC's default criterion on the shared layout (one trunk per twin, a head per level): issue of the
     # default layout, one change against gsac_w01
     "gsac_w01_shared": ("gsac", {**W01, "critic_layout": "shared"}),
