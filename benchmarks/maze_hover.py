@@ -15,6 +15,11 @@ from a goal, along the maze):
    as the reward). ``backup_entropy=False`` targets hold the reward part alone.
 3. ``excess = value - (reward part + entropy part if the targets back it up)``: the critic's error at the
    probe state; ``bound``: the most a reward there can be worth, ``max_goal r * max_t Phi_d(t)``.
+4. **Actor or critic** (``hover/actor_gap.csv``): the criterion the actor maximises, ``sum_d w_d min_j
+   Q_{d,j}(s, a)`` in reward units (``w = [1]`` for SAC), at the policy's action and at the best action of a
+   grid over the action box (``--grid`` points per dimension). A gap near zero while the policy hovers:
+   the actor does what its critic asks, and the critic rates staying as high as any move (a critic
+   failure); a large gap: the critic rates a move better and the actor does not find it (an actor failure).
 
 A critic that overvalues staying (``excess > 0`` while the policy does not arrive) with a vanishing
 current entropy part points at an error the critic carries, not at the present entropy bonus; a run with
@@ -27,10 +32,11 @@ Usage::
     python benchmarks/maze_hover.py --out results/mazes_hover --arms sac_g997 sac_g997_noent --seeds 0
 
 Writes ``hover/probes.csv`` (one row per model, probe state and level), ``hover/summary.csv`` (medians over
-the probe states per model and level) and ``hover/<maze>.png`` (level 0's value, its reward and entropy
-parts over training, and the temperature) and ``hover/levels.png`` (every level's value over its worth, for
-the runs with several levels) in the results folder, each CSV headed by the command. Models
-already measured are not measured again (delete ``probes.csv`` to redo them).
+the probe states per model and level), ``hover/actor_gap.csv`` (one row per model and probe state),
+``hover/<maze>.png`` (level 0's value, its reward and entropy parts over training, and the temperature) and
+``hover/levels.png`` (every level's value over its worth, for the runs with several levels) in the results
+folder, each CSV headed by the command. Models already measured are not measured again (delete
+``probes.csv`` or ``actor_gap.csv`` to redo them).
 """
 
 from __future__ import annotations
@@ -72,6 +78,10 @@ SUMMARY_COLUMNS = [
 #: probe cells: the free cells this many steps from a goal along the maze
 PROBE_DISTANCES = (1, 2)
 MAZE_OF_ENV = {env_id: maze for maze, env_id in MAZES.items()}
+GAP_COLUMNS = [
+    "maze", "arm", "seed", "steps", "row", "col", "goal_distance", "policy_value", "best_value", "gap",
+    "policy_action", "best_action",
+]  # fmt: skip
 
 
 def model_discount(model: Any) -> DelayedDiscount:
@@ -208,6 +218,46 @@ def measure_model(model: Any, pool: ProbePool, horizon: int, seed: int) -> list[
                 "bound": float(goal_value * phi[level].max()), "arrived": float(np.mean(arrivals > 0)),
                 "arrival_step": float(arrivals[arrivals > 0].mean()) if np.any(arrivals > 0) else np.nan,
             })  # fmt: skip
+    return rows
+
+
+def criterion_weights(model: Any) -> np.ndarray:
+    """The weights ``w_d`` of the criterion ``sum_d w_d Q_d`` the actor maximises (``[1]`` for SAC)."""
+    return np.asarray(getattr(model, "delay_weights", [1.0]), dtype=np.float64)
+
+
+def action_grid(low: np.ndarray, high: np.ndarray, points: int) -> np.ndarray:
+    """Every action of a regular grid over the box ``[low, high]``, ``points`` per dimension: ``(G, A)``."""
+    axes = [np.linspace(lo, hi, points) for lo, hi in zip(low, high, strict=True)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(axes)).astype(np.float32)
+
+
+def actor_gap(model: Any, pool: ProbePool, points: int) -> list[dict[str, Any]]:
+    """One row per probe cell: the criterion ``sum_d w_d min_j Q_{d,j}(s, a)`` (reward units) at the policy's
+    deterministic action and at the best action of a grid over the action box, and their gap."""
+    observations = pool.reset()
+    policy_actions, _ = model.predict(observations, deterministic=True)
+    space = model.action_space
+    grid = action_grid(space.low, space.high, points)
+    weights = th.as_tensor(criterion_weights(model), dtype=th.float32, device=model.device)
+
+    def criterion(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        obs_tensor = th.as_tensor(obs, dtype=th.float32, device=model.device)
+        scaled = th.as_tensor(model.policy.scale_action(actions), dtype=th.float32, device=model.device)
+        return (weights @ twin_values(model, obs_tensor, scaled).min(dim=1).values).cpu().numpy()
+
+    policy_values = criterion(observations, np.asarray(policy_actions, dtype=np.float32))
+    rows = []
+    for index, (cell, distance) in enumerate(pool.cells):
+        grid_values = criterion(np.repeat(observations[index : index + 1], len(grid), axis=0), grid)
+        best = int(np.argmax(grid_values))
+        rows.append({
+            "row": cell[0], "col": cell[1], "goal_distance": distance,
+            "policy_value": float(policy_values[index]), "best_value": float(grid_values[best]),
+            "gap": float(grid_values[best] - policy_values[index]),
+            "policy_action": " ".join(f"{x:.6g}" for x in policy_actions[index]),
+            "best_action": " ".join(f"{x:.3g}" for x in grid[best]),
+        })  # fmt: skip
     return rows
 
 
@@ -363,6 +413,7 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--mazes", nargs="+", default=None, choices=list(MAZES))
     parser.add_argument("--rollouts", type=int, default=4, help="Monte-Carlo rollouts per probe state")
     parser.add_argument("--horizon", type=int, default=1000, help="steps per rollout (no time limit)")
+    parser.add_argument("--grid", type=int, default=21, help="actor gap: grid points per action dimension")
     parser.add_argument("--hover-dir", default="hover", help="output folder inside --out")
     return parser
 
@@ -374,17 +425,35 @@ def main(argv: list[str] | None = None) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     env_kwargs = read_json(args.out / "env_kwargs.json") or {}
     probes_path = out_dir / "probes.csv"
-    rows = read_rows(probes_path)
-    done = {(r["maze"], r["arm"], int(r["seed"]), int(r["steps"])) for r in rows}
+    gap_path = out_dir / "actor_gap.csv"
+    rows, gap_rows = read_rows(probes_path), read_rows(gap_path)
+
+    def measured(table: list[dict[str, Any]]) -> set[tuple[str, str, int, int]]:
+        return {(r["maze"], r["arm"], int(r["seed"]), int(r["steps"])) for r in table}
+
+    done, gap_done = measured(rows), measured(gap_rows)
     envs = None if args.mazes is None else [MAZES[maze] for maze in args.mazes]
     pools: dict[str, ProbePool] = {}
     for env_id, arm, seed, steps, path in kept_models(args.out, envs=envs, arms=args.arms, seeds=args.seeds):
         maze = MAZE_OF_ENV[env_id]
-        if (maze, arm, seed, steps) in done:
+        key = (maze, arm, seed, steps)
+        if key in done and key in gap_done:
             continue
         if env_id not in pools:
             pools[env_id] = ProbePool(env_id, env_kwargs, args.rollouts)
         model = load_model(path)
+        if key not in gap_done:
+            gaps = actor_gap(model, pools[env_id], args.grid)
+            gap_rows += [{"maze": maze, "arm": arm, "seed": seed, "steps": steps, **row} for row in gaps]
+            print(
+                f"{maze} {arm} seed {seed} at {steps}: criterion at the policy's action "
+                f"{np.median([r['policy_value'] for r in gaps]):.3g}, at the grid's best "
+                f"{np.median([r['best_value'] for r in gaps]):.3g}",
+                flush=True,
+            )
+            write_commented_csv(gap_path, gap_rows, GAP_COLUMNS, command)
+        if key in done:
+            continue
         new = measure_model(model, pools[env_id], args.horizon, seed=1000 + seed)
         rows += [{"maze": maze, "arm": arm, "seed": seed, "steps": steps, **row} for row in new]
         level0 = [row for row in new if row["level"] == 0]

@@ -3,7 +3,9 @@
 import csv
 import json
 
+import numpy as np
 import pytest
+import torch as th
 from stable_baselines3 import SAC
 
 from benchmarks import maze_hover
@@ -71,8 +73,52 @@ def test_hover_measurements_of_tiny_models(tmp_path):
     assert {(r["arm"], r["level"]) for r in summary} == expected
     assert (tmp_path / "hover" / "UMaze.png").is_file()
     assert (tmp_path / "hover" / "levels.png").is_file()  # gsac_w01_noent has two levels
+    gaps = read_rows(tmp_path / "hover" / "actor_gap.csv")
+    assert {(r["arm"], r["row"], r["col"]) for r in gaps} == {(r["arm"], r["row"], r["col"]) for r in rows}
     # measured models are not measured again
-    before = (tmp_path / "hover" / "probes.csv").read_text()
+    before = [(tmp_path / "hover" / name).read_text() for name in ("probes.csv", "actor_gap.csv")]
     maze_hover.main(["--out", str(tmp_path), "--rollouts", "1", "--horizon", "30"])
-    assert (tmp_path / "hover" / "probes.csv").read_text().splitlines()[1:] == before.splitlines()[1:]
+    after = [(tmp_path / "hover" / name).read_text() for name in ("probes.csv", "actor_gap.csv")]
+    assert [text.splitlines()[1:] for text in after] == [text.splitlines()[1:] for text in before]
 
+
+def test_action_grid_covers_the_box():
+    grid = maze_hover.action_grid(np.array([-1.0, -2.0]), np.array([1.0, 2.0]), 3)
+    assert grid.shape == (9, 2)
+    assert {tuple(a) for a in grid} == {(x, y) for x in (-1.0, 0.0, 1.0) for y in (-2.0, 0.0, 2.0)}
+
+
+@pytest.mark.parametrize("algo", ["sac", "gsac"])
+def test_actor_gap_is_the_criterion_at_the_grids_best_action(algo):
+    kwargs = {"policy_kwargs": {"net_arch": [8]}, "learning_starts": 10, "seed": 0}
+    env_id = "sb3_delayed/UMaze-v0"
+    if algo == "sac":
+        model = SAC("MlpPolicy", env_id, **kwargs)
+    else:
+        model = GSAC("MlpPolicy", env_id, delay_weights=[0.3, 0.7], **kwargs)
+    model.learn(20)
+    pool = maze_hover.ProbePool(env_id, {"goal_payment": "once_terminal"}, n_rollouts=1)
+    rows = maze_hover.actor_gap(model, pool, points=5)
+    observations = pool.reset()
+    pool.close()
+    assert [(r["row"], r["col"]) for r in rows] == [cell for cell, _ in pool.cells]
+    grid = maze_hover.action_grid(model.action_space.low, model.action_space.high, 5)
+    weights = [1.0] if algo == "sac" else [0.3, 0.7]
+
+    def by_hand(observation, action):  # sum_d w_d min_j Q_{d,j}(s, a), level by level
+        obs = th.as_tensor(observation[None])
+        act = th.as_tensor(model.policy.scale_action(np.asarray(action, dtype=np.float32)[None]))
+        with th.no_grad():
+            if algo == "sac":
+                levels = [min(float(q) for q in model.critic(obs, act))]
+            else:
+                q = model.critic(obs, act) / model._level_scales[:, None, None]
+                levels = [float(q[d].min()) for d in range(2)]
+        return sum(w * v for w, v in zip(weights, levels, strict=True))
+
+    for row, observation in zip(rows, observations, strict=True):
+        values = [by_hand(observation, action) for action in grid]
+        assert row["best_value"] == pytest.approx(max(values), abs=1e-5)
+        policy_action = [float(x) for x in row["policy_action"].split()]
+        assert row["policy_value"] == pytest.approx(by_hand(observation, policy_action), abs=1e-3)
+        assert row["gap"] == pytest.approx(row["best_value"] - row["policy_value"], abs=1e-5)
