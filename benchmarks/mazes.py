@@ -143,6 +143,10 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # the hover diagnosis (one change each against sac_g997 / gsac_w01, same seeds): SAC at gamma 0.997 as
     # GSAC delay 0 (SAC's update) with targets that do not back up the entropy bonus (the actor keeps it)
     "sac_g997_noent": ("gsac", SAC_G997_NOENT_ARGS),
+    # the same with 8-step targets: a hover loop's per-sample TD error n (1 - gamma) V is then 8 times SAC's,
+    # above the critic's measured error next to a goal (maze_hover.py: 0.011-0.014 from 30k on, against
+    # (1 - 0.997) V = 0.003)
+    "sac_g997_noent_n8": ("gsac", {**SAC_G997_NOENT_ARGS, "n_steps": 8}),
     # SAC at gamma 0.997 with the learnt temperature starting at 0.01 instead of 1
     "sac_g997_alpha001": ("sac", {"gamma": 0.997, "ent_coef": "auto_0.01"}),
     # GSAC's default criterion with targets that do not back up the entropy bonus
@@ -174,6 +178,7 @@ ALGO_NAMES = {
     "gsac_episode_last": "GSAC (Phi_0 + 0.1 Phi_1, from the episode start, truncation at its last step)",
     "gsac_toward997_episode_tl": "GSAC (D=3, toward gamma 0.997, from the episode start, time limit ends it)",
     "sac_g997_noent": "SAC (gamma 0.997, targets without the entropy bonus)",
+    "sac_g997_noent_n8": "SAC (gamma 0.997, targets without the entropy bonus, 8-step targets)",
     "sac_g997_alpha001": "SAC (gamma 0.997, temperature starting at 0.01)",
     "gsac_w01_noent": "GSAC (Phi_0 + 0.1 Phi_1, targets without the entropy bonus)",
     "gsac_toward997_noent": "GSAC (D=3, toward gamma 0.997, targets without the entropy bonus)",
