@@ -156,6 +156,8 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # the same depth aimed at gamma 0.999: the decreasing D=3 criterion that prefers the far goal from every
     # contested cell of the every-step mazes (toward 0.997 at D=3 prefers it from 6 of 8; maze_criteria.py)
     "gsac_toward999_noent": ("gsac", TOWARD_999_NOENT_ARGS),
+    # the same with 8-step targets (one change, as sac_g997_noent_n8 against sac_g997_noent)
+    "gsac_toward999_noent_n8": ("gsac", {**TOWARD_999_NOENT_ARGS, "n_steps": 8}),
     # GSAC's default criterion on the shared layout (one trunk per twin, a head per level): issue of the
     # default layout, one change against gsac_w01
     "gsac_w01_shared": ("gsac", {**W01, "critic_layout": "shared"}),
@@ -183,6 +185,9 @@ ALGO_NAMES = {
     "gsac_w01_noent": "GSAC (Phi_0 + 0.1 Phi_1, targets without the entropy bonus)",
     "gsac_toward997_noent": "GSAC (D=3, toward gamma 0.997, targets without the entropy bonus)",
     "gsac_toward999_noent": "GSAC (D=3, toward gamma 0.999, targets without the entropy bonus)",
+    "gsac_toward999_noent_n8": (
+        "GSAC (D=3, toward gamma 0.999, targets without the entropy bonus, 8-step targets)"
+    ),
     "gsac_w01_shared": "GSAC default on the shared critic layout",
 }
 ALGOS = tuple(ARMS)
