@@ -187,10 +187,15 @@ def worth(reward_part: float, entropy_part: float, backup_entropy: bool) -> floa
     return reward_part + (entropy_part if backup_entropy else 0.0)
 
 
-def measure_model(model: Any, pool: ProbePool, horizon: int, seed: int) -> list[dict[str, Any]]:
-    """One row per probe cell and level: the critic's value, its twins' gap, the Monte-Carlo parts."""
+def check_stationary(model: Any) -> None:
+    """The probes' observations carry no elapsed step: models that observe one are refused."""
     if getattr(model, "_time_indexed", False):
         raise ValueError("criterion_origin='episode' models observe the elapsed step: not probed here")
+
+
+def measure_model(model: Any, pool: ProbePool, horizon: int, seed: int) -> list[dict[str, Any]]:
+    """One row per probe cell and level: the critic's value, its twins' gap, the Monte-Carlo parts."""
+    check_stationary(model)
     cells, goal_value = pool.cells, pool.goal_value
     result = rollouts(model, pool, horizon, seed)
     obs = th.as_tensor(result["observations"], device=model.device)
@@ -235,6 +240,7 @@ def action_grid(low: np.ndarray, high: np.ndarray, points: int) -> np.ndarray:
 def actor_gap(model: Any, pool: ProbePool, points: int) -> list[dict[str, Any]]:
     """One row per probe cell: the criterion ``sum_d w_d min_j Q_{d,j}(s, a)`` (reward units) at the policy's
     deterministic action and at the best action of a grid over the action box, and their gap."""
+    check_stationary(model)
     observations = pool.reset()
     policy_actions, _ = model.predict(observations, deterministic=True)
     space = model.action_space

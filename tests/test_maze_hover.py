@@ -122,3 +122,15 @@ def test_actor_gap_is_the_criterion_at_the_grids_best_action(algo):
         policy_action = [float(x) for x in row["policy_action"].split()]
         assert row["policy_value"] == pytest.approx(by_hand(observation, policy_action), abs=1e-3)
         assert row["gap"] == pytest.approx(row["best_value"] - row["policy_value"], abs=1e-5)
+
+
+def test_models_that_observe_the_elapsed_step_are_refused():
+    model = GSAC(
+        "MlpPolicy", "sb3_delayed/UMaze-v0", criterion_origin="episode", policy_kwargs={"net_arch": [8]}
+    )
+    pool = maze_hover.ProbePool("sb3_delayed/UMaze-v0", {"goal_payment": "once_terminal"}, n_rollouts=1)
+    with pytest.raises(ValueError, match="elapsed step"):
+        maze_hover.actor_gap(model, pool, points=3)
+    with pytest.raises(ValueError, match="elapsed step"):
+        maze_hover.measure_model(model, pool, horizon=5, seed=0)
+    pool.close()
