@@ -61,6 +61,8 @@ def arm_spec_of(algo: str, overrides: dict[str, Any], name: str) -> str:
 #: back up the entropy bonus
 SAC_G997_NOENT_ARGS: dict[str, Any] = {"delay": 0, "gammas": [0.997], "backup_entropy": False}
 TOWARD_999_NOENT_ARGS: dict[str, Any] = {**toward_args(0.999), "backup_entropy": False}
+#: the first with 8-step targets: a hover's correction per sample 8 (1 - gamma) V (docs: the hover diagnosis)
+SAC_G997_NOENT_N8_ARGS: dict[str, Any] = {**SAC_G997_NOENT_ARGS, "n_steps": 8}
 
 
 #: The MuJoCo study's arms as ``sb3-delayed compare`` arm specs (``ALGO:KEY=VALUE,...@NAME``): stock SAC,
@@ -87,6 +89,9 @@ ARM_SPECS: dict[str, str] = {
     # (delay_weights pinned: the paper's entries set them for delay 1)
     "sac_g997_noent": arm_spec_of("gsac", {**SAC_G997_NOENT_ARGS, "delay_weights": [1.0]}, "sac_g997_noent"),
     "gsac_toward999_noent": arm_spec_of("gsac", TOWARD_999_NOENT_ARGS, "gsac_toward999_noent"),
+    "sac_g997_noent_n8": arm_spec_of(
+        "gsac", {**SAC_G997_NOENT_N8_ARGS, "delay_weights": [1.0]}, "sac_g997_noent_n8"
+    ),
 }
 ARMS = tuple(ARM_SPECS)
 

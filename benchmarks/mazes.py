@@ -48,6 +48,7 @@ if __package__ in (None, ""):
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import (  # noqa: E402
     SAC_G997_NOENT_ARGS,
+    SAC_G997_NOENT_N8_ARGS,
     TOWARD_999_NOENT_ARGS,
     arm_spec_of,
     atomic_save,
@@ -146,7 +147,7 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # the same with 8-step targets: a hover loop's per-sample TD error n (1 - gamma) V is then 8 times SAC's,
     # above the critic's measured error next to a goal (maze_hover.py: 0.011-0.014 from 30k on, against
     # (1 - 0.997) V = 0.003)
-    "sac_g997_noent_n8": ("gsac", {**SAC_G997_NOENT_ARGS, "n_steps": 8}),
+    "sac_g997_noent_n8": ("gsac", SAC_G997_NOENT_N8_ARGS),
     # SAC at gamma 0.997 with the learnt temperature starting at 0.01 instead of 1
     "sac_g997_alpha001": ("sac", {"gamma": 0.997, "ent_coef": "auto_0.01"}),
     # GSAC's default criterion with targets that do not back up the entropy bonus

@@ -199,6 +199,7 @@ def test_shipped_settings_differ_only_by_the_delay():
             sac_noent, toward = entries["sac_g997_noent"], entries["gsac_toward999_noent"]
             assert (sac_noent["delay"], sac_noent["gammas"]) == (0, [0.997])
             assert sac_noent["backup_entropy"] is False
+            assert {**sac_noent, "n_steps": 8} == entries["sac_g997_noent_n8"]  # one change: 8-step targets
             assert (toward["delay"], toward["gammas"], toward["backup_entropy"]) == (3, [0.99] * 4, False)
             expected = DelayedDiscount.toward_geometric(0.99, 0.999, 3).weights
             np.testing.assert_allclose(toward["delay_weights"], expected, rtol=1e-5)
