@@ -103,6 +103,12 @@ def model_levels(model: Any) -> tuple[list[float], np.ndarray, float]:
     return [float(model.gamma)], np.ones(1), 1.0
 
 
+def action_grid(low: np.ndarray, high: np.ndarray, points: int) -> np.ndarray:
+    """Every action of a regular grid over the box ``[low, high]``, ``points`` per dimension: ``(G, A)``."""
+    axes = [np.linspace(lo, hi, points) for lo, hi in zip(low, high, strict=True)]
+    return np.stack(np.meshgrid(*axes), axis=-1).reshape(-1, len(axes)).astype(np.float32)
+
+
 def nan_median(values: list[float]) -> float:
     """The median of the defined (non-NaN) values; NaN when there are none."""
     defined = [value for value in values if not np.isnan(value)]
@@ -251,8 +257,7 @@ def preference_rows(
 ) -> list[dict[str, Any]]:
     gammas, weights, value_scale = model_levels(model)
     env = gym.make(env_id, **{**env_kwargs, "position_noise_range": 0.0}).unwrapped
-    axis = np.linspace(-1.0, 1.0, grid_size)
-    action_grid = np.stack(np.meshgrid(axis, axis), axis=-1).reshape(-1, 2).astype(np.float32)
+    actions = action_grid(-np.ones(2), np.ones(2), grid_size)
     rows = []
     for cell in cells:
         obs, _ = env.reset(options={"reset_cell": cell})
@@ -260,13 +265,13 @@ def preference_rows(
         # an action "points to the best goal" when its component along the expert's best-goal action is
         # larger than along its deceptive-goal action
         direction = to_best - to_deceptive
-        values = level_values(model, np.repeat(obs[None], len(action_grid), axis=0), action_grid)
+        values = level_values(model, np.repeat(obs[None], len(actions), axis=0), actions)
         actor_term = weights @ values * value_scale
         route_values = level_values(model, np.stack([obs, obs]), np.stack([to_best, to_deceptive]))
         with th.no_grad():
             mean_action = model.actor(th.as_tensor(obs[None], device=model.device), deterministic=True)
         policy_to_best = bool(mean_action.cpu().numpy()[0] @ direction > 0)
-        actor_to_best = bool(action_grid[np.argmax(actor_term)] @ direction > 0)
+        actor_to_best = bool(actions[np.argmax(actor_term)] @ direction > 0)
         reaches = reached_goal(model, env_id, env_kwargs, cell)
         for level in range(len(gammas)):
             rows.append(
@@ -276,7 +281,7 @@ def preference_rows(
                     "level": level,
                     "q_best_dir": f"{route_values[level, 0]:.5g}",
                     "q_deceptive_dir": f"{route_values[level, 1]:.5g}",
-                    "critic_argmax_to_best": int(action_grid[np.argmax(values[level])] @ direction > 0),
+                    "critic_argmax_to_best": int(actions[np.argmax(values[level])] @ direction > 0),
                     "actor_argmax_to_best": int(actor_to_best),
                     "policy_mean_to_best": int(policy_to_best),
                     "policy_reaches": reaches,

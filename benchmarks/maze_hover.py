@@ -60,10 +60,12 @@ import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import (  # noqa: E402
     ent_coef_of,
     kept_models,
+    level_values,
     load_model,
     read_json,
     write_commented_csv,
 )
+from benchmarks.maze_diagnostics import action_grid, model_levels  # noqa: E402
 from benchmarks.mazes import ALGO_NAMES, MAZES  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
 
@@ -226,17 +228,6 @@ def measure_model(model: Any, pool: ProbePool, horizon: int, seed: int) -> list[
     return rows
 
 
-def criterion_weights(model: Any) -> np.ndarray:
-    """The weights ``w_d`` of the criterion ``sum_d w_d Q_d`` the actor maximises (``[1]`` for SAC)."""
-    return np.asarray(getattr(model, "delay_weights", [1.0]), dtype=np.float64)
-
-
-def action_grid(low: np.ndarray, high: np.ndarray, points: int) -> np.ndarray:
-    """Every action of a regular grid over the box ``[low, high]``, ``points`` per dimension: ``(G, A)``."""
-    axes = [np.linspace(lo, hi, points) for lo, hi in zip(low, high, strict=True)]
-    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(axes)).astype(np.float32)
-
-
 def actor_gap(model: Any, pool: ProbePool, points: int) -> list[dict[str, Any]]:
     """One row per probe cell: the criterion ``sum_d w_d min_j Q_{d,j}(s, a)`` (reward units) at the policy's
     deterministic action and at the best action of a grid over the action box, and their gap."""
@@ -245,12 +236,10 @@ def actor_gap(model: Any, pool: ProbePool, points: int) -> list[dict[str, Any]]:
     policy_actions, _ = model.predict(observations, deterministic=True)
     space = model.action_space
     grid = action_grid(space.low, space.high, points)
-    weights = th.as_tensor(criterion_weights(model), dtype=th.float32, device=model.device)
+    _, weights, _ = model_levels(model)
 
     def criterion(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        obs_tensor = th.as_tensor(obs, dtype=th.float32, device=model.device)
-        scaled = th.as_tensor(model.policy.scale_action(actions), dtype=th.float32, device=model.device)
-        return (weights @ twin_values(model, obs_tensor, scaled).min(dim=1).values).cpu().numpy()
+        return weights @ level_values(model, obs, model.policy.scale_action(actions))
 
     policy_values = criterion(observations, np.asarray(policy_actions, dtype=np.float32))
     rows = []

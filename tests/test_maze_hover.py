@@ -10,6 +10,7 @@ from stable_baselines3 import SAC
 
 from benchmarks import maze_hover
 from benchmarks._common import kept_model_path, run_dir
+from benchmarks.maze_diagnostics import action_grid
 from sb3_delayed import GSAC, DelayedDiscount
 
 
@@ -83,7 +84,7 @@ def test_hover_measurements_of_tiny_models(tmp_path):
 
 
 def test_action_grid_covers_the_box():
-    grid = maze_hover.action_grid(np.array([-1.0, -2.0]), np.array([1.0, 2.0]), 3)
+    grid = action_grid(np.array([-1.0, -2.0]), np.array([1.0, 2.0]), 3)
     assert grid.shape == (9, 2)
     assert {tuple(a) for a in grid} == {(x, y) for x in (-1.0, 0.0, 1.0) for y in (-2.0, 0.0, 2.0)}
 
@@ -102,7 +103,7 @@ def test_actor_gap_is_the_criterion_at_the_grids_best_action(algo):
     observations = pool.reset()
     pool.close()
     assert [(r["row"], r["col"]) for r in rows] == [cell for cell, _ in pool.cells]
-    grid = maze_hover.action_grid(model.action_space.low, model.action_space.high, 5)
+    grid = action_grid(model.action_space.low, model.action_space.high, 5)
     weights = [1.0] if algo == "sac" else [0.3, 0.7]
 
     def by_hand(observation, action):  # sum_d w_d min_j Q_{d,j}(s, a), level by level
