@@ -61,8 +61,10 @@ def arm_spec_of(algo: str, overrides: dict[str, Any], name: str) -> str:
 #: back up the entropy bonus
 SAC_G997_NOENT_ARGS: dict[str, Any] = {"delay": 0, "gammas": [0.997], "backup_entropy": False}
 TOWARD_999_NOENT_ARGS: dict[str, Any] = {**toward_args(0.999), "backup_entropy": False}
-#: the first with 8-step targets: a hover's correction per sample 8 (1 - gamma) V (docs: the hover diagnosis)
-SAC_G997_NOENT_N8_ARGS: dict[str, Any] = {**SAC_G997_NOENT_ARGS, "n_steps": 8}
+#: The n-step lever of the hover diagnosis: a hover's correction per sample 8 (1 - gamma) V, and the first
+#: candidate with it
+EIGHT_STEP_TARGETS: dict[str, Any] = {"n_steps": 8}
+SAC_G997_NOENT_N8_ARGS: dict[str, Any] = {**SAC_G997_NOENT_ARGS, **EIGHT_STEP_TARGETS}
 
 
 #: The MuJoCo study's arms as ``sb3-delayed compare`` arm specs (``ALGO:KEY=VALUE,...@NAME``): stock SAC,

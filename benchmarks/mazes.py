@@ -47,6 +47,7 @@ if __package__ in (None, ""):
 
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import (  # noqa: E402
+    EIGHT_STEP_TARGETS,
     SAC_G997_NOENT_ARGS,
     SAC_G997_NOENT_N8_ARGS,
     TOWARD_999_NOENT_ARGS,
@@ -158,7 +159,7 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # contested cell of the every-step mazes (toward 0.997 at D=3 prefers it from 6 of 8; maze_criteria.py)
     "gsac_toward999_noent": ("gsac", TOWARD_999_NOENT_ARGS),
     # the same with 8-step targets (one change, as sac_g997_noent_n8 against sac_g997_noent)
-    "gsac_toward999_noent_n8": ("gsac", {**TOWARD_999_NOENT_ARGS, "n_steps": 8}),
+    "gsac_toward999_noent_n8": ("gsac", {**TOWARD_999_NOENT_ARGS, **EIGHT_STEP_TARGETS}),
     # GSAC's default criterion on the shared layout (one trunk per twin, a head per level): issue of the
     # default layout, one change against gsac_w01
     "gsac_w01_shared": ("gsac", {**W01, "critic_layout": "shared"}),
