@@ -331,7 +331,7 @@ def plot(summary: list[dict[str, Any]], out_dir: Path) -> list[Path]:
             "against what the policy's rewards and entropy bonus are worth there (Monte Carlo)",
             fontsize=10,
         )
-        figure.tight_layout(rect=(0, 0.1, 1, 0.92))
+        figure.tight_layout(rect=margins(figure, top_in=0.9, bottom_in=0.5))
         path = out_dir / f"{maze}.png"
         figure.savefig(path, dpi=110, bbox_inches="tight")
         plt.close(figure)
@@ -393,11 +393,18 @@ def plot_levels(summary: list[dict[str, Any]], out_dir: Path) -> Path | None:
         "for the learners with several levels",
         fontsize=10,
     )
-    figure.tight_layout(rect=(0, 0.06, 1, 0.93))
+    figure.tight_layout(rect=margins(figure, top_in=0.8, bottom_in=0.4))
     path = out_dir / "levels.png"
     figure.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(figure)
     return path
+
+
+def margins(figure: Any, top_in: float, bottom_in: float) -> tuple[float, float, float, float]:
+    """``tight_layout``'s rect keeping ``top_in`` / ``bottom_in`` inches for the title and the legend,
+    whatever the figure's height (fractions of a tall grid of panels would leave inches of blank space)."""
+    height = figure.get_figheight()
+    return (0.0, bottom_in / height, 1.0, 1.0 - top_in / height)
 
 
 def make_parser() -> argparse.ArgumentParser:
