@@ -23,7 +23,10 @@ report() {  # report FOLDER [options...]: also records the command in the output
 report results/matmul_precision --budgets 10000 20000 --baseline gsac_d1 \
     --labels "gsac_d1=GSAC D=1, float32 products" "gsac_d1_bf16=GSAC D=1, bf16 products"
 report results/mountaincar --labels "sac=SAC (rl-zoo entry, gamma 0.9999)" "gsac=GSAC default" \
-    "gsac_episode=GSAC, criterion counted from the episode start"
+    "gsac_episode=GSAC, criterion counted from the episode start" \
+    "sac_noent=SAC, targets without the entropy bonus" \
+    "sac_noent_n8=SAC, targets without the entropy bonus, 8-step targets" \
+    "gsac_toward_noent=GSAC D=3 toward gamma 0.99999, targets without the bonus"
 report results/mujoco --labels "sac=SAC (paper settings)" "gsac_d1=GSAC D=1 (paper settings)" \
     "gsac_d2=GSAC D=2 (paper settings)" "gsac_d1_mass=GSAC D=1, entropy_scale=mass" \
     "gsac_d2_mass=GSAC D=2, entropy_scale=mass"
