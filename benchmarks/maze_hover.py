@@ -68,6 +68,7 @@ from benchmarks._common import (  # noqa: E402
 from benchmarks.maze_diagnostics import action_grid, model_levels  # noqa: E402
 from benchmarks.mazes import ALGO_NAMES, MAZES  # noqa: E402
 from sb3_delayed.discount import DelayedDiscount  # noqa: E402
+from sb3_delayed.plot_layout import wrapped  # noqa: E402
 
 PROBE_COLUMNS = [
     "maze", "arm", "seed", "steps", "row", "col", "goal_distance", "level", "alpha", "backup_entropy",
@@ -378,7 +379,8 @@ def plot_levels(summary: list[dict[str, Any]], out_dir: Path) -> Path | None:
         axis.axhline(1.0, color="black", linestyle=":", linewidth=1)
         last = max(rows, key=lambda r: r["steps"])
         name = ALGO_NAMES.get(arm, arm).replace(", targets without the entropy bonus", "")
-        title = f"{maze}, {name}, seed {seed}\nprobe rollouts reaching a goal: {last['arrived']:.0%}"
+        arrived = f"probe rollouts reaching a goal: {last['arrived']:.0%}"
+        title = wrapped(f"{maze}, {name}, seed {seed}", 52) + "\n" + arrived
         axis.set_title(title, fontsize=7)
         axis.set_yscale("symlog", linthresh=0.1)
         axis.set_xlabel("training steps (thousands)", fontsize=8)
