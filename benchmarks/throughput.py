@@ -66,6 +66,9 @@ ALGORITHMS: dict[str, dict | None] = {
     "GSAC default": dict(),  # GSAC("MlpPolicy", env): what a user who swaps SAC for GSAC gets
     "GSAC default shared": dict(critic_layout="shared"),
     "GSAC d0": dict(delay=0),
+    # the maze study's best candidate for one default: SAC's update at gamma 0.997, targets without the
+    # entropy bonus, 8-step windows (their sampling is the cost it adds)
+    "GSAC d0 noent n8": dict(delay=0, gammas=[0.997], backup_entropy=False, n_steps=8),
     "GSAC d1 separate": dict(delay=1, delay_weights=PHI_1, critic_layout="separate"),
     "GSAC d1 shared": dict(delay=1, delay_weights=PHI_1, critic_layout="shared"),
     "GSAC d2 separate": dict(delay=2, delay_weights=PHI_2, critic_layout="separate"),
