@@ -76,7 +76,10 @@ def test_the_real_probe_agrees_with_a_product_on_this_machine(fresh_probe):
         under_bf16 = a @ b
     finally:
         th.backends.mkldnn.matmul.fp32_precision = "none"
-    assert cpu_supports_bf16() == (not th.equal(under_bf16, a @ b))
+    # bfloat16 inputs (8 mantissa bits) move a product by ~1e-3 of its scale; oneDNN's float32 kernel, taken
+    # under the setting on a CPU without bf16 units, only reorders the sums (~1e-6): not bit-equal either
+    relative_change = ((under_bf16 - a @ b).abs().max() / (a @ b).abs().max()).item()
+    assert cpu_supports_bf16() == (relative_change > 1e-4)
     assert cpu_precision() == "none"  # the probe restores the setting
 
 
