@@ -78,7 +78,8 @@ def test_the_real_probe_agrees_with_a_product_on_this_machine(fresh_probe):
         th.backends.mkldnn.matmul.fp32_precision = "none"
     # bfloat16 inputs (8 mantissa bits) move a product by ~1e-3 of its scale; oneDNN's float32 kernel, taken
     # under the setting on a CPU without bf16 units, only reorders the sums (~1e-6): not bit-equal either
-    relative_change = ((under_bf16 - a @ b).abs().max() / (a @ b).abs().max()).item()
+    full = a @ b
+    relative_change = ((under_bf16 - full).abs().max() / full.abs().max()).item()
     assert cpu_supports_bf16() == (relative_change > 1e-4)
     assert cpu_precision() == "none"  # the probe restores the setting
 
