@@ -161,7 +161,7 @@ def plot_aggregate(
         ("iqm_normalised", "IQM of normalised score"),
         ("mean_normalised", "mean normalised score"),
         ("optimality_gap_normalised", "optimality gap (1 - mean of min(score, 1))"),
-        (f"prob_improvement_over_{baseline}", f"P(arm > {baseline})"),
+        (f"prob_improvement_over_{baseline}", f"P(arm > {_label(baseline, labels)})"),
     )
     fig, axes = plt.subplots(2, 2, figsize=(11, 7.6))
     budgets = sorted({r["budget"] for r in rows})
