@@ -160,6 +160,12 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "gsac_toward999_noent": ("gsac", TOWARD_999_NOENT_ARGS),
     # the same with 8-step targets (one change, as sac_g997_noent_n8 against sac_g997_noent)
     "gsac_toward999_noent_n8": ("gsac", {**TOWARD_999_NOENT_ARGS, **EIGHT_STEP_TARGETS}),
+    # the same on the shared layout (one trunk per twin, a head per level), one change: 1.14x SB3 SAC's
+    # env-steps/s where the separate layout makes 0.38-0.45x (docs/results/throughput.md)
+    "gsac_toward999_noent_n8_shared": (
+        "gsac",
+        {**TOWARD_999_NOENT_ARGS, **EIGHT_STEP_TARGETS, "critic_layout": "shared"},
+    ),
     # GSAC's default criterion on the shared layout (one trunk per twin, a head per level): issue of the
     # default layout, one change against gsac_w01
     "gsac_w01_shared": ("gsac", {**W01, "critic_layout": "shared"}),
@@ -189,6 +195,9 @@ ALGO_NAMES = {
     "gsac_toward999_noent": "GSAC (D=3, toward gamma 0.999, targets without the entropy bonus)",
     "gsac_toward999_noent_n8": (
         "GSAC (D=3, toward gamma 0.999, targets without the entropy bonus, 8-step targets)"
+    ),
+    "gsac_toward999_noent_n8_shared": (
+        "GSAC (D=3, toward gamma 0.999, targets without the entropy bonus, 8-step targets, shared layout)"
     ),
     "gsac_w01_shared": "GSAC default on the shared critic layout",
 }

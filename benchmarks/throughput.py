@@ -30,6 +30,7 @@ import time
 # benchmarks/ holds scripts named like libraries (e.g. mujoco.py): keep them from shadowing imports
 _here = os.path.dirname(os.path.abspath(__file__))
 sys.path[:] = [path for path in sys.path if os.path.abspath(path or os.curdir) != _here]
+sys.path.insert(0, os.path.dirname(_here))
 
 import matplotlib  # noqa: E402
 
@@ -40,6 +41,7 @@ import torch as th  # noqa: E402
 from stable_baselines3 import SAC  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from benchmarks._common import SAC_G997_NOENT_N8_ARGS, TOWARD_999_NOENT_ARGS  # noqa: E402
 from sb3_delayed import GSAC  # noqa: E402
 from sb3_delayed.gsac.precision import denormals_flushed, matmul_precision  # noqa: E402
 
@@ -68,7 +70,10 @@ ALGORITHMS: dict[str, dict | None] = {
     "GSAC d0": dict(delay=0),
     # the maze study's best candidate for one default: SAC's update at gamma 0.997, targets without the
     # entropy bonus, 8-step windows (their sampling is the cost it adds)
-    "GSAC d0 noent n8": dict(delay=0, gammas=[0.997], backup_entropy=False, n_steps=8),
+    "GSAC d0 noent n8": dict(SAC_G997_NOENT_N8_ARGS),
+    # its GSAC counterpart: the decreasing D=3 criterion toward gamma 0.999 from 0.99 levels, same two changes
+    "GSAC d3 toward999 noent n8": dict(TOWARD_999_NOENT_ARGS, n_steps=8),
+    "GSAC d3 toward999 noent n8 shared": dict(TOWARD_999_NOENT_ARGS, n_steps=8, critic_layout="shared"),
     "GSAC d1 separate": dict(delay=1, delay_weights=PHI_1, critic_layout="separate"),
     "GSAC d1 shared": dict(delay=1, delay_weights=PHI_1, critic_layout="shared"),
     "GSAC d2 separate": dict(delay=2, delay_weights=PHI_2, critic_layout="separate"),

@@ -68,6 +68,15 @@ def test_the_refusal_names_the_missing_instructions(monkeypatch, fresh_probe):
         check_matmul_precision("bf16", "cpu")
 
 
+def test_the_refusal_says_when_listed_instructions_go_unused(monkeypatch, fresh_probe):
+    # an AMD EPYC listing avx512_bf16 whose oneDNN float32 products under the setting stay float32
+    monkeypatch.setattr(float_modes, "_mkldnn_reports_bf16", lambda: True)
+    monkeypatch.setattr(float_modes, "_bf16_products_round", lambda: False)
+    monkeypatch.setattr(float_modes, "cpu_flags", lambda: frozenset({"avx512f", "avx512_bf16"}))
+    with pytest.raises(ValueError, match="lists avx512_bf16, which oneDNN.s float32 kernels do not use"):
+        check_matmul_precision("bf16", "cpu")
+
+
 def test_the_real_probe_agrees_with_a_product_on_this_machine(fresh_probe):
     generator = th.Generator().manual_seed(1)
     a, b = th.randn(128, 256, generator=generator), th.randn(256, 96, generator=generator)

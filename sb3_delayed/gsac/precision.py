@@ -61,11 +61,13 @@ def check_matmul_precision(precision: str | None, device: th.device | str) -> st
         )
     if precision == "bf16" and not cpu_supports_bf16():
         flags = cpu_flags()
-        lacks = (
-            f"this CPU has neither {' nor '.join(BF16_CPU_FLAGS)}; "
-            if flags and flags.isdisjoint(BF16_CPU_FLAGS)
-            else ""
-        )
+        listed = sorted(flags.intersection(BF16_CPU_FLAGS))
+        if flags and not listed:
+            lacks = f"this CPU has neither {' nor '.join(BF16_CPU_FLAGS)}; "
+        elif listed:  # seen on an AMD EPYC listing avx512_bf16: oneDNN's float32 kernels do not use it
+            lacks = f"this CPU lists {' and '.join(listed)}, which oneDNN's float32 kernels do not use; "
+        else:
+            lacks = ""
         message = (
             "matmul_precision='bf16' needs a CPU with bfloat16 instructions (AVX512-BF16 or AMX): "
             f"{lacks}float32 products under that setting are full float32 here (use None)"
