@@ -60,20 +60,19 @@ def test_bf16_is_decided_by_the_products_effect(
             GSAC("MlpPolicy", "Pendulum-v1", policy_kwargs=NET, matmul_precision="bf16")
 
 
-def test_the_refusal_names_the_missing_instructions(monkeypatch, fresh_probe):
+@pytest.mark.parametrize(
+    "flags, says",
+    [
+        ({"avx2", "avx512f"}, "neither avx512_bf16 nor amx_bf16"),
+        # an AMD EPYC listing avx512_bf16 whose oneDNN float32 products under the setting stay float32
+        ({"avx512f", "avx512_bf16"}, "lists avx512_bf16, which oneDNN.s float32 kernels do not use"),
+    ],
+)
+def test_the_refusal_names_what_the_cpu_lacks(flags, says, monkeypatch, fresh_probe):
     monkeypatch.setattr(float_modes, "_mkldnn_reports_bf16", lambda: True)
     monkeypatch.setattr(float_modes, "_bf16_products_round", lambda: False)
-    monkeypatch.setattr(float_modes, "cpu_flags", lambda: frozenset({"avx2", "avx512f"}))
-    with pytest.raises(ValueError, match="neither avx512_bf16 nor amx_bf16"):
-        check_matmul_precision("bf16", "cpu")
-
-
-def test_the_refusal_says_when_listed_instructions_go_unused(monkeypatch, fresh_probe):
-    # an AMD EPYC listing avx512_bf16 whose oneDNN float32 products under the setting stay float32
-    monkeypatch.setattr(float_modes, "_mkldnn_reports_bf16", lambda: True)
-    monkeypatch.setattr(float_modes, "_bf16_products_round", lambda: False)
-    monkeypatch.setattr(float_modes, "cpu_flags", lambda: frozenset({"avx512f", "avx512_bf16"}))
-    with pytest.raises(ValueError, match="lists avx512_bf16, which oneDNN.s float32 kernels do not use"):
+    monkeypatch.setattr(float_modes, "cpu_flags", lambda: frozenset(flags))
+    with pytest.raises(ValueError, match=says):
         check_matmul_precision("bf16", "cpu")
 
 
