@@ -94,6 +94,12 @@ ARM_SPECS: dict[str, str] = {
     "sac_g997_noent_n8": arm_spec_of(
         "gsac", {**SAC_G997_NOENT_N8_ARGS, "delay_weights": [1.0]}, "sac_g997_noent_n8"
     ),
+    # its GSAC counterpart on the shared layout (the separate one makes 0.41-0.45 x SAC's env-steps/s)
+    "gsac_toward999_noent_n8_shared": arm_spec_of(
+        "gsac",
+        {**TOWARD_999_NOENT_ARGS, **EIGHT_STEP_TARGETS, "critic_layout": "shared"},
+        "gsac_toward999_noent_n8_shared",
+    ),
 }
 ARMS = tuple(ARM_SPECS)
 
