@@ -65,6 +65,7 @@ TOWARD_999_NOENT_ARGS: dict[str, Any] = {**toward_args(0.999), "backup_entropy":
 #: candidate with it
 EIGHT_STEP_TARGETS: dict[str, Any] = {"n_steps": 8}
 SAC_G997_NOENT_N8_ARGS: dict[str, Any] = {**SAC_G997_NOENT_ARGS, **EIGHT_STEP_TARGETS}
+TOWARD_999_NOENT_N8_ARGS: dict[str, Any] = {**TOWARD_999_NOENT_ARGS, **EIGHT_STEP_TARGETS}
 
 
 #: The MuJoCo study's arms as ``sb3-delayed compare`` arm specs (``ALGO:KEY=VALUE,...@NAME``): stock SAC,
@@ -97,7 +98,7 @@ ARM_SPECS: dict[str, str] = {
     # its GSAC counterpart on the shared layout (the separate one makes 0.41-0.45 x SAC's env-steps/s)
     "gsac_toward999_noent_n8_shared": arm_spec_of(
         "gsac",
-        {**TOWARD_999_NOENT_ARGS, **EIGHT_STEP_TARGETS, "critic_layout": "shared"},
+        {**TOWARD_999_NOENT_N8_ARGS, "critic_layout": "shared"},
         "gsac_toward999_noent_n8_shared",
     ),
 }

@@ -47,10 +47,10 @@ if __package__ in (None, ""):
 
 import sb3_delayed  # noqa: E402, F401  (registers the maze ids)
 from benchmarks._common import (  # noqa: E402
-    EIGHT_STEP_TARGETS,
     SAC_G997_NOENT_ARGS,
     SAC_G997_NOENT_N8_ARGS,
     TOWARD_999_NOENT_ARGS,
+    TOWARD_999_NOENT_N8_ARGS,
     arm_spec_of,
     atomic_save,
     atomic_write_json,
@@ -159,13 +159,10 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # contested cell of the every-step mazes (toward 0.997 at D=3 prefers it from 6 of 8; maze_criteria.py)
     "gsac_toward999_noent": ("gsac", TOWARD_999_NOENT_ARGS),
     # the same with 8-step targets (one change, as sac_g997_noent_n8 against sac_g997_noent)
-    "gsac_toward999_noent_n8": ("gsac", {**TOWARD_999_NOENT_ARGS, **EIGHT_STEP_TARGETS}),
+    "gsac_toward999_noent_n8": ("gsac", TOWARD_999_NOENT_N8_ARGS),
     # the same on the shared layout (one trunk per twin, a head per level), one change: 1.14x SB3 SAC's
     # env-steps/s where the separate layout makes 0.38-0.45x (docs/results/throughput.md)
-    "gsac_toward999_noent_n8_shared": (
-        "gsac",
-        {**TOWARD_999_NOENT_ARGS, **EIGHT_STEP_TARGETS, "critic_layout": "shared"},
-    ),
+    "gsac_toward999_noent_n8_shared": ("gsac", {**TOWARD_999_NOENT_N8_ARGS, "critic_layout": "shared"}),
     # GSAC's default criterion on the shared layout (one trunk per twin, a head per level): issue of the
     # default layout, one change against gsac_w01
     "gsac_w01_shared": ("gsac", {**W01, "critic_layout": "shared"}),

@@ -41,7 +41,7 @@ import torch as th  # noqa: E402
 from stable_baselines3 import SAC  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from benchmarks._common import SAC_G997_NOENT_N8_ARGS, TOWARD_999_NOENT_ARGS  # noqa: E402
+from benchmarks._common import SAC_G997_NOENT_N8_ARGS, TOWARD_999_NOENT_N8_ARGS  # noqa: E402
 from sb3_delayed import GSAC  # noqa: E402
 from sb3_delayed.gsac.precision import denormals_flushed, matmul_precision  # noqa: E402
 
@@ -72,8 +72,8 @@ ALGORITHMS: dict[str, dict | None] = {
     # entropy bonus, 8-step windows (their sampling is the cost it adds)
     "GSAC d0 noent n8": dict(SAC_G997_NOENT_N8_ARGS),
     # its GSAC counterpart: the decreasing D=3 criterion toward gamma 0.999 from 0.99 levels, same two changes
-    "GSAC d3 toward999 noent n8": dict(TOWARD_999_NOENT_ARGS, n_steps=8),
-    "GSAC d3 toward999 noent n8 shared": dict(TOWARD_999_NOENT_ARGS, n_steps=8, critic_layout="shared"),
+    "GSAC d3 toward999 noent n8": dict(TOWARD_999_NOENT_N8_ARGS),
+    "GSAC d3 toward999 noent n8 shared": dict(TOWARD_999_NOENT_N8_ARGS, critic_layout="shared"),
     "GSAC d1 separate": dict(delay=1, delay_weights=PHI_1, critic_layout="separate"),
     "GSAC d1 shared": dict(delay=1, delay_weights=PHI_1, critic_layout="shared"),
     "GSAC d2 separate": dict(delay=2, delay_weights=PHI_2, critic_layout="separate"),
