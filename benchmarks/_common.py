@@ -101,6 +101,12 @@ ARM_SPECS: dict[str, str] = {
         {**TOWARD_999_NOENT_N8_ARGS, "critic_layout": "shared"},
         "gsac_toward999_noent_n8_shared",
     ),
+    # the same with the bonus kept in its targets (one change: is the bonus what it loses HalfCheetah by?)
+    "gsac_toward999_n8_shared": arm_spec_of(
+        "gsac",
+        {**toward_args(0.999), **EIGHT_STEP_TARGETS, "critic_layout": "shared"},
+        "gsac_toward999_n8_shared",
+    ),
 }
 ARMS = tuple(ARM_SPECS)
 

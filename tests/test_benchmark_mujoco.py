@@ -203,6 +203,10 @@ def test_shipped_settings_differ_only_by_the_delay():
             assert (toward["delay"], toward["gammas"], toward["backup_entropy"]) == (3, [0.99] * 4, False)
             expected = DelayedDiscount.toward_geometric(0.99, 0.999, 3).weights
             np.testing.assert_allclose(toward["delay_weights"], expected, rtol=1e-5)
+            counterpart = entries["gsac_toward999_noent_n8_shared"]
+            with_bonus = entries["gsac_toward999_n8_shared"]
+            assert "backup_entropy" not in with_bonus  # one change against the counterpart: the bonus kept
+            assert {**with_bonus, "backup_entropy": False} == counterpart
             for arm, delay in DELAYS.items():
                 entry = entries[arm]
                 assert entry["delay"] == delay and len(entry["gammas"]) == delay + 1
