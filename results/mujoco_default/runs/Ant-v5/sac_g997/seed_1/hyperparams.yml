@@ -1,0 +1,5 @@
+Ant-v5:
+  gamma: 0.997
+  learning_starts: 10000
+  n_timesteps: 1000000.0
+  policy: MlpPolicy
