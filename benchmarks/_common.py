@@ -107,6 +107,12 @@ ARM_SPECS: dict[str, str] = {
         {**toward_args(0.999), **EIGHT_STEP_TARGETS, "critic_layout": "shared"},
         "gsac_toward999_n8_shared",
     ),
+    # the same with one-step targets (one change: are the 8-step targets what it fails Ant by?)
+    "gsac_toward999_noent_shared": arm_spec_of(
+        "gsac",
+        {**TOWARD_999_NOENT_ARGS, "critic_layout": "shared"},
+        "gsac_toward999_noent_shared",
+    ),
 }
 ARMS = tuple(ARM_SPECS)
 

@@ -207,6 +207,8 @@ def test_shipped_settings_differ_only_by_the_delay():
             with_bonus = entries["gsac_toward999_n8_shared"]
             assert "backup_entropy" not in with_bonus  # one change against the counterpart: the bonus kept
             assert {**with_bonus, "backup_entropy": False} == counterpart
+            one_step = entries["gsac_toward999_noent_shared"]  # one change: one-step targets
+            assert "n_steps" not in one_step and {**one_step, "n_steps": 8} == counterpart
             for arm, delay in DELAYS.items():
                 entry = entries[arm]
                 assert entry["delay"] == delay and len(entry["gammas"]) == delay + 1
