@@ -193,7 +193,9 @@ def plot_terms(rows: list[dict], path: Path) -> None:
 
     stochastic = [row for row in rows if row["mode"] == "stochastic"]
     envs = sorted({row["env"] for row in stochastic})
-    fig, axes = plt.subplots(1, len(envs), figsize=(4.2 * len(envs), 3.6), squeeze=False)
+    most_arms = max(len({row["arm"] for row in stochastic if row["env"] == env_id}) for env_id in envs)
+    panel_width = max(4.2, 2.6 * most_arms)  # room for the arms' names under their bars
+    fig, axes = plt.subplots(1, len(envs), figsize=(panel_width * len(envs), 3.6), squeeze=False)
     keys = (("reward_per_step", "reward"), ("reward_ctrl_per_step", "of which control cost"),
             ("entropy_cost_per_step", "-alpha log pi"), ("soft_reward_per_step", "soft reward"))  # fmt: skip
     for ax, env_id in zip(axes[0], envs, strict=True):
@@ -214,9 +216,11 @@ def plot_terms(rows: list[dict], path: Path) -> None:
     legend = {}  # every term once, in the order drawn, from whichever env has it
     for ax in axes[0]:
         legend.update(zip(*reversed(ax.get_legend_handles_labels()), strict=True))
+    # one row of legend when the panels are wide enough for it, two otherwise
+    columns = len(legend) if panel_width * len(envs) >= 8 else max(1, (len(legend) + 1) // 2)
     if legend:
-        fig.legend(list(legend.values()), list(legend), loc="upper center", ncol=len(legend))
-    fig.tight_layout(rect=(0, 0, 1, 0.9))
+        fig.legend(list(legend.values()), list(legend), loc="upper center", ncol=columns)
+    fig.tight_layout(rect=(0, 0, 1, 0.9 if columns >= len(legend) else 0.8))
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
