@@ -28,7 +28,7 @@ from sb3_delayed.compare.arms import (
 )
 from sb3_delayed.compare.runs import claim_run, release_claim
 from sb3_delayed.compare.storage import EvalHistory, read_json
-from sb3_delayed.compare.sweep import arm_entries, config_files
+from sb3_delayed.compare.sweep import arm_entries, config_files, record_notes
 from sb3_delayed.discount import DelayedDiscount
 
 TINY = """Pendulum-v1:
@@ -635,3 +635,12 @@ def test_a_her_runs_model_loads_without_an_env(tmp_path: Path, monkeypatch):
     monkeypatch.setattr(goal_success, "play", not_again)
     goal_success.main([*argv, "--out", str(shared)])  # measured already: read back
     assert (shared / "episodes.csv").read_text().splitlines() == rows
+
+
+def test_arms_notes_of_earlier_commands_are_kept(tmp_path: Path):
+    notes = tmp_path / "arms.txt"
+    same_entry = "Ant-v5: SAC and GSAC read the same entry apart from GSAC's own keys"
+    record_notes(notes, [same_entry])
+    record_notes(notes, [])  # a later command whose arms need no note (e.g. GSAC arms only)
+    record_notes(notes, ["Hopper-v5: note b", same_entry, "Hopper-v5: note b"])
+    assert notes.read_text().splitlines() == [same_entry, "Hopper-v5: note b"]

@@ -542,7 +542,7 @@ def compare(
         previous = log.read_text() if log.is_file() else ""
         if not previous.endswith(command + "\n"):
             atomic_write_text(log, previous + command + "\n")
-    atomic_write_text(results_dir / "arms.txt", "".join(f"{line}\n" for line in notes))
+    record_notes(results_dir / "arms.txt", notes)
     if random_scores:
         # each env as its runs make it: the entry's env_kwargs (the same for every arm), with the command's
         kwargs_of = {env: dict(next(iter(entries[env].values())).get("env_kwargs") or {}) for env in envs}
@@ -586,6 +586,14 @@ def compare(
             f"{len(failed)} runs failed (each run's train.log has the traceback; rerun to resume): {listed}"
         )
     return results
+
+
+def record_notes(path: Path, notes: Sequence[str]) -> None:
+    """Add a command's notes on its arms to ``path`` (``arms.txt``): every note of every command that wrote
+    into the folder, each once, in the order they first came (a later command keeps the earlier ones)."""
+    lines = path.read_text().splitlines() if path.is_file() else []
+    lines += [line for line in dict.fromkeys(notes) if line not in lines]
+    atomic_write_text(path, "".join(f"{line}\n" for line in lines))
 
 
 def _check_packages(report: bool, ray_address: str | None) -> None:
