@@ -115,6 +115,19 @@ ARM_SPECS: dict[str, str] = {
     ),
 }
 ARMS = tuple(ARM_SPECS)
+#: short names of the arms for figures whose room is a bar's width (an arm not listed shows its own name)
+ARM_SHORT_LABELS: dict[str, str] = {
+    "sac": "SAC 0.99",
+    "sac_g995": "SAC 0.995",
+    "sac_g997": "SAC 0.997",
+    "sac_g997_noent": "SAC 0.997,\nno bonus",
+    "sac_g997_noent_n8": "SAC 0.997,\nno bonus, 8-step",
+    "gsac_d1": "GSAC Phi_1",
+    "gsac_d1_w01": "GSAC default",
+    "gsac_toward999_noent_n8_shared": "GSAC toward 0.999,\nno bonus, 8-step",
+    "gsac_toward999_n8_shared": "GSAC toward 0.999,\nbonus kept, 8-step",
+    "gsac_toward999_noent_shared": "GSAC toward 0.999,\nno bonus, 1-step",
+}
 
 DEFAULT_ENVS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
 ALL_MUJOCO_ENVS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5", "Humanoid-v5")

@@ -40,6 +40,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from benchmarks._common import (  # noqa: E402
+    ARM_SHORT_LABELS,
     ent_coef_of,
     level_values,
     measure_checkpoints,  # noqa: E402
@@ -208,7 +209,8 @@ def plot_terms(rows: list[dict], path: Path) -> None:
                 if values:
                     ax.bar(index + 0.2 * (offset - 1.5), np.mean(values), width=0.18, color=f"C{offset}",
                            label=label if index == 0 else None)  # fmt: skip
-            labels.append(f"{arm}\nlength {np.mean([row['mean_length'] for row in arm_rows]):.0f}")
+            length = np.mean([row["mean_length"] for row in arm_rows])
+            labels.append(f"{ARM_SHORT_LABELS.get(arm, arm)}\nlength {length:.0f}")
         ax.axhline(0.0, color="black", linewidth=0.8)
         ax.set_xticks(range(len(arms)), labels)
         ax.set_title(env_id)
