@@ -66,6 +66,8 @@ TOWARD_999_NOENT_ARGS: dict[str, Any] = {**toward_args(0.999), "backup_entropy":
 EIGHT_STEP_TARGETS: dict[str, Any] = {"n_steps": 8}
 SAC_G997_NOENT_N8_ARGS: dict[str, Any] = {**SAC_G997_NOENT_ARGS, **EIGHT_STEP_TARGETS}
 TOWARD_999_NOENT_N8_ARGS: dict[str, Any] = {**TOWARD_999_NOENT_ARGS, **EIGHT_STEP_TARGETS}
+#: the shorter n between them (the counterpart's 8-step targets undervalue Ant's start, one-step ones hover)
+TOWARD_999_NOENT_N3_ARGS: dict[str, Any] = {**TOWARD_999_NOENT_ARGS, "n_steps": 3}
 
 
 #: The MuJoCo study's arms as ``sb3-delayed compare`` arm specs (``ALGO:KEY=VALUE,...@NAME``): stock SAC,
@@ -113,6 +115,12 @@ ARM_SPECS: dict[str, str] = {
         {**TOWARD_999_NOENT_ARGS, "critic_layout": "shared"},
         "gsac_toward999_noent_shared",
     ),
+    # the same with 3-step targets (one change: does a shorter n keep the mazes and spare Ant?)
+    "gsac_toward999_noent_n3_shared": arm_spec_of(
+        "gsac",
+        {**TOWARD_999_NOENT_N3_ARGS, "critic_layout": "shared"},
+        "gsac_toward999_noent_n3_shared",
+    ),
 }
 ARMS = tuple(ARM_SPECS)
 #: short names of the arms for figures whose room is a bar's width (an arm not listed shows its own name)
@@ -127,6 +135,7 @@ ARM_SHORT_LABELS: dict[str, str] = {
     "gsac_toward999_noent_n8_shared": "GSAC toward 0.999,\nno bonus, 8-step",
     "gsac_toward999_n8_shared": "GSAC toward 0.999,\nbonus kept, 8-step",
     "gsac_toward999_noent_shared": "GSAC toward 0.999,\nno bonus, 1-step",
+    "gsac_toward999_noent_n3_shared": "GSAC toward 0.999,\nno bonus, 3-step",
 }
 
 DEFAULT_ENVS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")

@@ -50,6 +50,7 @@ from benchmarks._common import (  # noqa: E402
     SAC_G997_NOENT_ARGS,
     SAC_G997_NOENT_N8_ARGS,
     TOWARD_999_NOENT_ARGS,
+    TOWARD_999_NOENT_N3_ARGS,
     TOWARD_999_NOENT_N8_ARGS,
     arm_spec_of,
     atomic_save,
@@ -163,6 +164,8 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # the same on the shared layout (one trunk per twin, a head per level), one change: 1.14x SB3 SAC's
     # env-steps/s where the separate layout makes 0.38-0.45x (docs/results/throughput.md)
     "gsac_toward999_noent_n8_shared": ("gsac", {**TOWARD_999_NOENT_N8_ARGS, "critic_layout": "shared"}),
+    # the same with 3-step targets, one change: the 8-step ones undervalue Ant's start (MuJoCo study)
+    "gsac_toward999_noent_n3_shared": ("gsac", {**TOWARD_999_NOENT_N3_ARGS, "critic_layout": "shared"}),
     # GSAC's default criterion on the shared layout (one trunk per twin, a head per level): issue of the
     # default layout, one change against gsac_w01
     "gsac_w01_shared": ("gsac", {**W01, "critic_layout": "shared"}),
@@ -197,6 +200,9 @@ ALGO_NAMES = {
         "GSAC (D=3, toward gamma 0.999, targets without the entropy bonus, 8-step targets, shared layout)"
     ),
     "gsac_w01_shared": "GSAC default on the shared critic layout",
+    "gsac_toward999_noent_n3_shared": (
+        "GSAC (D=3, toward gamma 0.999, targets without the entropy bonus, 3-step targets, shared layout)"
+    ),
 }
 ALGOS = tuple(ARMS)
 #: The arms every other is tested against in the summary: GSAC's defaults (``Phi_0 + 0.1 Phi_1`` since the

@@ -209,6 +209,7 @@ def test_shipped_settings_differ_only_by_the_delay():
             assert {**with_bonus, "backup_entropy": False} == counterpart
             one_step = entries["gsac_toward999_noent_shared"]  # one change: one-step targets
             assert "n_steps" not in one_step and {**one_step, "n_steps": 8} == counterpart
+            assert {**entries["gsac_toward999_noent_n3_shared"], "n_steps": 8} == counterpart  # 3-step
             for arm, delay in DELAYS.items():
                 entry = entries[arm]
                 assert entry["delay"] == delay and len(entry["gammas"]) == delay + 1
