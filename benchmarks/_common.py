@@ -23,6 +23,7 @@ from sb3_delayed.compare.storage import (  # noqa: F401 (re-exported for the ben
     iter_runs,
     kept_model_path,
     load_replay_buffer,
+    read_commented_csv,
     read_json,
     run_dir,
     save_replay_buffer,

@@ -17,8 +17,13 @@ from) and as many of the deterministic one (the evaluation's), from ``env.reset(
 - ``episode_terms.png``: per env, each arm's per-step reward, control cost, entropy cost and soft reward
   (stochastic mode, mean over seeds) and its mean episode length.
 
+``--levels-from FOLDER ...`` measures nothing: it reads those folders' ``episode_levels.csv`` and writes
+``level_bias.csv`` and ``level_bias.png`` to ``--out``, each level's ``Q_d(s_0, a_0)`` over its Monte Carlo
+value (the reward part for an arm whose targets drop the entropy bonus, the soft value otherwise), per run.
+
     python benchmarks/episode_terms.py --results results/mujoco_default --envs Ant-v5 Hopper-v5
     python benchmarks/episode_terms.py --results results/mujoco_default --seeds 0 1 --out <folder>
+    python benchmarks/episode_terms.py --levels-from <folder> <folder> --envs Ant-v5 --arms ... --out <folder>
 """
 
 from __future__ import annotations
@@ -41,9 +46,11 @@ import torch as th  # noqa: E402
 
 from benchmarks._common import (  # noqa: E402
     ARM_SHORT_LABELS,
+    ARM_SPECS,
     ent_coef_of,
     level_values,
     measure_checkpoints,  # noqa: E402
+    read_commented_csv,
     write_commented_csv,
 )
 from benchmarks.maze_diagnostics import model_levels, sample_actions  # noqa: E402
@@ -227,6 +234,73 @@ def plot_terms(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+BIAS_COLUMNS = (*HEAD, "level", "mean_q", "reference", "mean_reference", "q_over_reference")
+
+
+def level_bias_rows(level_rows: list[dict], envs=None, arms=None) -> list[dict]:
+    """Each level's critic value at the start over its Monte Carlo value: the reward part where the arm's
+    targets drop the entropy bonus (``backup_entropy=false`` in its ``ARM_SPECS`` entry; the critic does not
+    learn the bonus), the soft value otherwise."""
+    rows = []
+    for row in level_rows:
+        if (envs and row["env"] not in envs) or (arms and row["arm"] not in arms):
+            continue
+        drops_bonus = "backup_entropy=false" in ARM_SPECS.get(row["arm"], "")
+        reference = "mc_reward_part" if drops_bonus else "mc_soft"
+        value = float(row["mean_mc_reward_part"] if drops_bonus else row["mean_mc"])
+        q = float(row["mean_q"])
+        head = {key: row[key] for key in HEAD}
+        rows.append({**head, "level": int(row["level"]), "mean_q": q, "reference": reference,
+                     "mean_reference": value, "q_over_reference": q / value})  # fmt: skip
+    return rows
+
+
+def plot_level_bias(rows: list[dict], path: Path) -> None:
+    """Per env: ``Q_d / MC_d`` against the level, one line per arm (the median over seeds), seeds as dots."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    envs = sorted({row["env"] for row in rows})
+    fig, axes = plt.subplots(1, len(envs), figsize=(6.4 * len(envs), 4.2), squeeze=False)
+    for ax, env_id in zip(axes[0], envs, strict=True):
+        arms = list(dict.fromkeys(row["arm"] for row in rows if row["env"] == env_id))
+        for index, arm in enumerate(arms):
+            arm_rows = [row for row in rows if row["env"] == env_id and row["arm"] == arm]
+            levels = sorted({row["level"] for row in arm_rows})
+            ratios = {lv: [r["q_over_reference"] for r in arm_rows if r["level"] == lv] for lv in levels}
+            medians = [np.median(ratios[lv]) for lv in levels]
+            label = ARM_SHORT_LABELS.get(arm, arm).replace("\n", " ")
+            ax.plot(levels, medians, "-o", color=f"C{index}", label=f"{label} (median of seeds)")
+            jitter = 0.06 * (index - (len(arms) - 1) / 2)
+            ax.scatter([r["level"] + jitter for r in arm_rows], [r["q_over_reference"] for r in arm_rows],
+                       color=f"C{index}", alpha=0.35, s=14)  # fmt: skip
+        ax.axhline(1.0, color="black", linewidth=0.8, linestyle="--")
+        ax.axhline(0.0, color="grey", linewidth=0.6)
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_xticks(sorted({row["level"] for row in rows if row["env"] == env_id}))
+        ax.set_xlabel("critic level d (its horizon grows with d)")
+        ax.set_ylabel("critic value at the start / Monte Carlo value")
+        ax.set_title(f"{env_id}: 1 = the critic is right, below 1 it undervalues (dots: seeds)")
+        ax.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def level_bias(folders: list[Path], out: Path, command: str, envs=None, arms=None) -> list[dict]:
+    """``level_bias.csv`` and ``level_bias.png`` in ``out`` from the ``episode_levels.csv`` of ``folders``."""
+    level_rows = [row for folder in folders for row in read_commented_csv(folder / "episode_levels.csv")]
+    rows = level_bias_rows(level_rows, envs, arms)
+    if arms:  # the arms in the order asked
+        rows.sort(key=lambda row: (arms.index(row["arm"]), int(row["seed"]), row["level"]))
+    out.mkdir(parents=True, exist_ok=True)
+    write_commented_csv(out / "level_bias.csv", rows, BIAS_COLUMNS, command)
+    plot_level_bias(rows, out / "level_bias.png")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", type=Path, default=Path("results/mujoco"))
@@ -235,7 +309,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=None, help="only these seeds (default: all)")
     parser.add_argument("--out", type=Path, default=None, help="folder of the outputs (default: --results)")
     parser.add_argument("--episodes", type=int, default=5, help="episodes per mode and run")
+    parser.add_argument("--levels-from", nargs="+", type=Path, default=None,
+                        help="no episodes: level_bias.csv/.png from their episode_levels.csv")  # fmt: skip
     args = parser.parse_args(argv)
+    arguments = " ".join(argv if argv is not None else sys.argv[1:])
+    command = f"python benchmarks/episode_terms.py {arguments}".rstrip()
+    if args.levels_from:
+        out = args.out if args.out is not None else args.levels_from[0]
+        level_bias(args.levels_from, out, command, args.envs, args.arms)
+        print(f"wrote {out / 'level_bias.csv'} and level_bias.png")
+        return
     th.set_num_threads(1)
 
     def measure(env_id: str, model: Any, checkpoint: Path) -> list[dict]:
@@ -249,8 +332,6 @@ def main(argv: list[str] | None = None) -> None:
         tables[row.pop("table")].append(row)
     out = args.out if args.out is not None else args.results
     out.mkdir(parents=True, exist_ok=True)
-    arguments = " ".join(argv if argv is not None else sys.argv[1:])
-    command = f"python benchmarks/episode_terms.py {arguments}".rstrip()
     write_commented_csv(out / "episode_terms.csv", tables["terms"], TERM_COLUMNS, command)
     write_commented_csv(out / "episode_levels.csv", tables["levels"], LEVEL_COLUMNS, command)
     plot_terms(tables["terms"], out / "episode_terms.png")

@@ -62,6 +62,7 @@ from benchmarks._common import (  # noqa: E402
     level_values,
     load_model,
     newest_checkpoints,
+    read_commented_csv,
     read_json,
 )
 from benchmarks.mazes import ALGO_NAMES  # noqa: E402
@@ -327,12 +328,6 @@ def buffer_rows(env: gym.Env, observations: np.ndarray, outcome: np.ndarray, cel
 # ----------------------------------------------------------------------------------------------
 # Driver
 # ----------------------------------------------------------------------------------------------
-def read_rows(path: Path) -> list[dict[str, str]]:
-    if not path.is_file():
-        return []
-    return list(csv.DictReader(line for line in path.read_text().splitlines() if not line.startswith("#")))
-
-
 def write_rows(path: Path, columns: list[str], rows: list[dict[str, Any]], command: str) -> None:
     buffer = io.StringIO()
     buffer.write(f"# {command}\n")
@@ -488,7 +483,7 @@ def main(argv: list[str] | None = None) -> None:
     th.set_num_threads(1)
     diagnostics = args.out / "diagnostics"
     paths = {name: diagnostics / f"{name}.csv" for name in MEASUREMENTS}
-    tables = {name: read_rows(path) for name, path in paths.items()}
+    tables = {name: read_commented_csv(path) for name, path in paths.items()}
     done = set.intersection(*({run_key(r) for r in tables[name]} for name in args.measurements))
     env_kwargs = read_json(args.out / "env_kwargs.json") or {}
     maze_of = {MAZES[maze]: maze for maze in args.mazes}

@@ -42,7 +42,6 @@ folder, each CSV headed by the command. Models already measured are not measured
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 from typing import Any
@@ -62,6 +61,7 @@ from benchmarks._common import (  # noqa: E402
     kept_models,
     level_values,
     load_model,
+    read_commented_csv,
     read_json,
     write_commented_csv,
 )
@@ -257,14 +257,6 @@ def actor_gap(model: Any, pool: ProbePool, points: int) -> list[dict[str, Any]]:
     return rows
 
 
-def read_rows(path: Path) -> list[dict[str, Any]]:
-    if not path.is_file():
-        return []
-    with open(path) as file:
-        lines = [line for line in file if not line.startswith("#")]
-    return list(csv.DictReader(lines))
-
-
 def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Medians over the probe states of each (maze, arm, seed, steps, level)."""
     groups: dict[tuple, list[dict[str, Any]]] = {}
@@ -430,7 +422,7 @@ def main(argv: list[str] | None = None) -> None:
     env_kwargs = read_json(args.out / "env_kwargs.json") or {}
     probes_path = out_dir / "probes.csv"
     gap_path = out_dir / "actor_gap.csv"
-    rows, gap_rows = read_rows(probes_path), read_rows(gap_path)
+    rows, gap_rows = read_commented_csv(probes_path), read_commented_csv(gap_path)
 
     def measured(table: list[dict[str, Any]]) -> set[tuple[str, str, int, int]]:
         return {(r["maze"], r["arm"], int(r["seed"]), int(r["steps"])) for r in table}

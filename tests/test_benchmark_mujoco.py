@@ -541,6 +541,32 @@ def test_episode_terms_of_small_models(tmp_path: Path):
     assert (tmp_path / "terms.png").stat().st_size > 0
 
 
+def test_level_bias_reads_each_arms_reference(tmp_path: Path):
+    from benchmarks import episode_terms
+    from benchmarks._common import write_commented_csv
+
+    rows = [
+        {"env": "Ant-v5", "arm": arm, "seed": 0, "checkpoint_steps": 50000, "level": level, "episodes": 5,
+         "mean_q": q, "mean_mc": 10.0, "mean_mc_reward_part": 8.0, "mean_mc_entropy_part": 2.0}
+        for arm, level, q in (("gsac_toward999_noent_n8_shared", 0, 4.0), ("sac", 0, 1.0),
+                              ("gsac_toward999_noent_n8_shared", 1, -2.0), ("sac_g997", 0, 5.0))
+    ]  # fmt: skip
+    write_commented_csv(tmp_path / "a" / "episode_levels.csv", rows, episode_terms.LEVEL_COLUMNS, "made here")
+    arms = ["sac_g997", "gsac_toward999_noent_n8_shared"]
+    bias = episode_terms.level_bias([tmp_path / "a"], tmp_path / "out", "the command", ["Ant-v5"], arms)
+    # the arm without the bonus in its targets against the reward part (8), SAC 0.997 against the soft value
+    # (10); arms not asked for are left out, the others in the order asked
+    assert [(row["arm"], row["level"], row["reference"]) for row in bias] == [
+        ("sac_g997", 0, "mc_soft"),
+        ("gsac_toward999_noent_n8_shared", 0, "mc_reward_part"),
+        ("gsac_toward999_noent_n8_shared", 1, "mc_reward_part"),
+    ]
+    assert [row["q_over_reference"] for row in bias] == [0.5, 0.5, -0.25]
+    lines = (tmp_path / "out" / "level_bias.csv").read_text().splitlines()
+    assert lines[0] == "# the command" and len(lines) == 2 + 3
+    assert (tmp_path / "out" / "level_bias.png").stat().st_size > 0
+
+
 def test_her_replay_buffer_checkpoint_round_trip(tmp_path: Path):
     # HER keeps each env's episode start and per-step info dicts: a resumed buffer closes the cut episode
     from stable_baselines3 import HerReplayBuffer

@@ -11,7 +11,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks import maze_diagnostics, mazes  # noqa: E402
-from benchmarks._common import checkpoint_root  # noqa: E402
+from benchmarks._common import checkpoint_root, read_commented_csv  # noqa: E402
 from sb3_delayed import GSAC, DelayedDiscount  # noqa: E402
 from sb3_delayed.experiments import maze_geometry, maze_summary  # noqa: E402
 
@@ -65,14 +65,14 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     gsac_dir = checkpoint_root(tmp_path, "sb3_delayed/UMaze-v0", "gsac", 0)
     shutil.copy(gsac_dir / "model_0000000240.zip", gsac_dir / "model_0000000360.zip")
     maze_diagnostics.main(small + ["--timesteps", "240", "360"])
-    accuracy = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "critic_accuracy.csv")
+    accuracy = read_commented_csv(tmp_path / "diagnostics" / "critic_accuracy.csv")
     assert {row["timestep"] for row in accuracy} == {"240"} and len(accuracy) == 2 * (1 + 2)
     (gsac_dir / "model_0000000360.zip").unlink()
     maze_diagnostics.main(small)
-    accuracy = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "critic_accuracy.csv")
+    accuracy = read_commented_csv(tmp_path / "diagnostics" / "critic_accuracy.csv")
     # 2 arms x 2 checkpoints x 2 sources, levels: SAC 1, GSAC 2
     assert len(accuracy) == 2 * 2 * (1 + 2)
-    preference = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "preference.csv")
+    preference = read_commented_csv(tmp_path / "diagnostics" / "preference.csv")
     contested = maze_geometry.contested_cells(tmp_path)["UMaze"]
     assert contested == [(6, 5), (6, 4), (6, 3), (6, 2)]  # nearest the best goal first
     # the summary's per-cell table names them in that order, with both arms' rows
@@ -80,7 +80,7 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     assert "| arm | seeds | (6, 5) | (6, 4) | (6, 3) | (6, 2) |" in cell_table
     assert "| SAC (gamma 0.995) | 0 | " in cell_table and "| GSAC (D=1, step) | 0 | " in cell_table
     assert len(preference) == 2 * len(contested) * (1 + 2)
-    buffer = maze_diagnostics.read_rows(tmp_path / "diagnostics" / "buffer.csv")
+    buffer = read_commented_csv(tmp_path / "diagnostics" / "buffer.csv")
     assert len(buffer) == 2 * 2 * len(contested)
     assert sum(int(row["transitions"]) for row in buffer if row["timestep"] == "120") <= 4 * 120
     # the buffer rows count the transitions the newest checkpoint's buffer held by each step
@@ -103,7 +103,7 @@ def test_diagnostics_end_to_end_on_a_tiny_run(tmp_path):
     def ordered(rows):
         return sorted(rows, key=lambda row: (maze_diagnostics.run_key(row), row["row"], row["col"]))
 
-    assert ordered(maze_diagnostics.read_rows(tmp_path / "diagnostics" / "buffer.csv")) == ordered(buffer)
+    assert ordered(read_commented_csv(tmp_path / "diagnostics" / "buffer.csv")) == ordered(buffer)
     assert sorted(path.name for path in (tmp_path / "diagnostics").iterdir()) == ["buffer.csv"]
 
 

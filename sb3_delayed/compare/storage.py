@@ -108,6 +108,14 @@ def write_commented_csv(path: str | os.PathLike, rows: list[dict[str, Any]], col
     write_csv(path, rows, columns, command)
 
 
+def read_commented_csv(path: str | os.PathLike) -> list[dict[str, str]]:
+    """The rows of a CSV written by ``write_commented_csv`` (its ``#`` lines skipped); [] if it is missing."""
+    if not os.path.isfile(path):
+        return []
+    with open(path, encoding="utf-8", newline="") as handle:
+        return list(csv.DictReader(line for line in handle if not line.startswith("#")))
+
+
 def read_json(path: str | os.PathLike) -> dict[str, Any] | None:
     """Read a JSON file, ``None`` when it is missing or unreadable."""
     try:
