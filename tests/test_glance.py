@@ -121,3 +121,6 @@ def test_bad_task_files_are_named(tmp_path, monkeypatch):
     )
     with pytest.raises(ArmError, match="no run of arm 'x'"):
         at_a_glance(path, "cmd", reps=10)
+    path.write_text("- {task: a, per_cell: absent.csv, maze: M, gsac: g, baselines: {s: S}}")
+    with pytest.raises(ArmError, match="task 'a': no table at .*absent.csv"):
+        at_a_glance(path, "cmd", reps=10)

@@ -31,7 +31,6 @@ with a 95% percentile-bootstrap interval that resamples each arm's seeds. A task
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,7 +40,7 @@ import yaml
 
 from sb3_delayed.compare.arms import ArmError
 from sb3_delayed.compare.scores import load_histories, score_at, success_at
-from sb3_delayed.compare.storage import atomic_save, atomic_write_text, write_csv
+from sb3_delayed.compare.storage import atomic_save, atomic_write_text, read_commented_csv, write_csv
 
 #: The files :func:`at_a_glance` writes beside the task file
 OUTPUT_STEM = "gsac_vs_sac"
@@ -100,12 +99,17 @@ def _compare_scores(base: Path, task: dict[str, Any], arm: str) -> tuple[list[fl
     return scores, f"{what} at {steps} steps"
 
 
+def _task_rows(path: Path, task: dict[str, Any]) -> list[dict[str, str]]:
+    """The rows of a task's table; a missing table is the task file's error, not an empty row."""
+    if not path.is_file():
+        raise ArmError(f"task {task['task']!r}: no table at {path}")
+    return read_commented_csv(path)
+
+
 def _per_cell_scores(base: Path, task: dict[str, Any], arm: str) -> tuple[list[float], str]:
     path, maze, column = base / str(task["per_cell"]), str(task["maze"]), task.get("score", "mean_return")
     per_seed: dict[str, list[float]] = {}
-    with open(path, newline="") as handle:
-        lines = [line for line in handle if not line.startswith("#")]
-    for row in csv.DictReader(lines):
+    for row in _task_rows(path, task):
         if row["maze"] == maze and row["algo"] == arm:
             if column not in row:
                 raise ArmError(f"task {task['task']!r}: {path.name} has no column {column!r}")
@@ -117,12 +121,11 @@ def _per_cell_scores(base: Path, task: dict[str, Any], arm: str) -> tuple[list[f
 def _episode_scores(base: Path, task: dict[str, Any], arm: str) -> tuple[list[float], str]:
     path, column = base / str(task["episodes"]), task.get("score", "success")
     per_seed: dict[int, list[float]] = {}
-    with open(path, newline="") as handle:
-        for row in csv.DictReader(line for line in handle if not line.startswith("#")):
-            if row["arm"] == arm:
-                if column not in row:
-                    raise ArmError(f"task {task['task']!r}: {path.name} has no column {column!r}")
-                per_seed.setdefault(int(row["seed"]), []).append(float(row[column]))
+    for row in _task_rows(path, task):
+        if row["arm"] == arm:
+            if column not in row:
+                raise ArmError(f"task {task['task']!r}: {path.name} has no column {column!r}")
+            per_seed.setdefault(int(row["seed"]), []).append(float(row[column]))
     scores = [float(np.mean(values)) for _, values in sorted(per_seed.items())]
     episodes = {len(values) for values in per_seed.values()}
     count = f"{episodes.pop()} shared episodes" if len(episodes) == 1 else "shared episodes"
