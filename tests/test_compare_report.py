@@ -336,3 +336,23 @@ def test_episode_lengths_and_the_share_ended_before_the_time_limit(tmp_path: Pat
     assert values[(car, "ended_length")]["value"] == pytest.approx(np.mean([160, 120]))
     assert values[(car, "ended_length")]["n_seeds"] == 2
     assert ("Plain-v0", "mean_length") in values and ("Plain-v0", "ended_share") not in values
+
+
+def test_curves_share_one_legend_only_where_every_panel_names_the_same_runs(tmp_path: Path, monkeypatch):
+    saved = {}
+    monkeypatch.setattr(figures, "_save_figure", lambda fig, path: saved.__setitem__(Path(path).name, fig))
+
+    def history(steps):
+        return EvalHistory(steps, [[1.0, 2.0]] * len(steps), [[10, 10]] * len(steps), [1.0] * len(steps))
+
+    same = {env: {arm: {0: history([100, 200])} for arm in ("a", "b")} for env in ("E1", "E2")}
+    figures.plot_curves(same, tmp_path / "same.png", reps=10, baseline="a")
+    fig = saved["same.png"]
+    assert len(fig.legends) == 1 and all(ax.get_legend() is None for ax in fig.axes)
+    assert [t.get_text().split(" ")[0] for t in fig.legends[0].get_texts()] == ["a", "b"]
+    # one env's runs reach further: each panel keeps its own legend, which says so
+    differ = {**same, "E2": {arm: {0: history([100, 200, 300])} for arm in ("a", "b")}}
+    figures.plot_curves(differ, tmp_path / "differ.png", reps=10, baseline="a")
+    fig = saved["differ.png"]
+    assert not fig.legends and all(ax.get_legend() is not None for ax in fig.axes)
+    assert "to 300 steps" in fig.axes[1].get_legend().get_texts()[0].get_text()
