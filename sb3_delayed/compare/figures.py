@@ -204,6 +204,7 @@ def plot_aggregate(
                     xytext=(0, 3),
                     textcoords="offset points",
                 )
+        ax.margins(y=0.12)  # headroom for the labels above the highest interval
         ax.set_xticks(range(len(budgets)), [format_steps(b) for b in budgets])
         ax.set_xlabel("budget (training steps); labels: seeds per env / envs")
         ax.set_ylabel(ylabel)
