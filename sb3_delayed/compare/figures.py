@@ -85,7 +85,6 @@ def _plot_per_env(
     plt = _pyplot()
     colors = colors or arm_colors(arms_of(histories), baseline)
     fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8), squeeze=False)
-    entries = []  # per panel: its legend's (label, colour) pairs
     for ax, env_id in zip(axes[0], envs, strict=True):
         for arm in arm_order(histories[env_id], baseline):
             c = curve(histories[env_id][arm], reps, measure)
@@ -95,17 +94,15 @@ def _plot_per_env(
             label = f"{_label(arm, labels)} ({_seeds_text(c['n'])}, to {to_steps} steps)"
             ax.plot(c["steps"], c["mean"], label=label, color=colors.get(arm))
             ax.fill_between(c["steps"], c["low"], c["high"], alpha=0.25, color=colors.get(arm))
-        entries.append(list(zip(*ax.get_legend_handles_labels(), strict=True)))
         ax.set_title(env_id)
         ax.set_xlabel("training steps (environment steps)")
         ax.xaxis.set_major_formatter(_steps_formatter())
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
     fig.subplots_adjust(wspace=0.3)  # each y-label clear of the previous panel's tick labels
-    labels_per_panel = [[label for _, label in panel] for panel in entries]
-    if len(envs) > 1 and entries[0] and all(panel == labels_per_panel[0] for panel in labels_per_panel):
+    handles, texts = axes[0, 0].get_legend_handles_labels()
+    if len(envs) > 1 and texts and all(ax.get_legend_handles_labels()[1] == texts for ax in axes[0]):
         # every panel has the same arms, seeds and steps: one legend below the row
-        handles, texts = zip(*entries[0], strict=True)
         fig.legend(handles, texts, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, 0.0),
                    ncol=min(3, len(texts)), frameon=False)  # fmt: skip
     else:
